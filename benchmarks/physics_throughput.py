@@ -1,0 +1,178 @@
+"""Physics throughput: simulated control steps per second, beside the C reference simulator.
+
+    python benchmarks/physics_throughput.py [--json OUT] [--c-reference /tmp/cosyne-bench/sim_fast]
+
+Times (compile reported apart) a double-pole batch driven by the fixed linear controller of
+``shared/bench/sim.c`` (force = 10 tanh(W . s), failed carts frozen by a mask), for batches of
+1, 64, 1024 and 16,384 carts in float32 and float64. Then the mixed-batch test of the episode
+runner: 2,048 networks of which one balances 100,000 steps and the rest fail early, against
+that one alone.
+With --c-reference it runs the C simulator (built by ``sh ../shared/bench/build.sh``) in the same
+process tree, one core and two, and prints each JAX figure as a ratio to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from experiments.io import versions, write_json_atomic  # noqa: E402
+from physics import cartpole, episode, tasks  # noqa: E402
+
+LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
+
+
+def _batch_sim(params, w, steps):
+    def lane(s0):
+        def body(c, _):
+            s, alive = c
+            s2 = cartpole.step(params, s, 10.0 * jnp.tanh(w @ s))
+            ok = alive & (jnp.abs(s2[0]) <= 2.4) & jnp.all(jnp.abs(s2[2::2]) <= 0.628329)
+            return (jnp.where(ok, s2, s), ok), None
+
+        return jax.lax.scan(body, (s0, jnp.array(True)), None, length=steps)[0]
+
+    return jax.jit(jax.vmap(lane))
+
+
+def time_call(fn, *args, reps=3):
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t0)
+    best = float(np.median(times))
+    return max(first - best, 0.0), best
+
+
+def throughput(batches, dtypes, total_steps):
+    rows = []
+    for dtype in dtypes:
+        with jax.enable_x64(dtype == "float64"):
+            dt = jnp.float64 if dtype == "float64" else jnp.float32
+            params = cartpole.double_pole()
+            w = jnp.asarray(LQR, dt)
+            for b in batches:
+                steps = max(200, min(20_000, total_steps // b))
+                s0 = jnp.zeros((b, 6), dt).at[:, 2].set(jnp.linspace(4.0, 2.0, b) * np.pi / 180)
+                fn = _batch_sim(params, w, steps)
+                compile_s, run_s = time_call(fn, s0)
+                rows.append(
+                    dict(
+                        dtype=dtype,
+                        batch=b,
+                        steps=steps,
+                        compile_s=round(compile_s, 3),
+                        run_s=round(run_s, 4),
+                        steps_per_s=b * steps / run_s,
+                    )
+                )
+                print(
+                    f"{dtype:8s} batch {b:6d} x {steps:6d} steps: {b * steps / run_s / 1e6:7.2f} M "
+                    f"steps/s  (compile {compile_s:.2f} s)",
+                    flush=True,
+                )
+    return rows
+
+
+def mixed_batch(batch=2048):
+    task = tasks.make("2a")
+    params = task.default_params()
+    good = np.concatenate([2 * LQR * np.array(task.obs_divisors), [0.0]])
+
+    def policy(w, c, obs):
+        return c, jax.nn.sigmoid(w @ obs)
+
+    rnd = jax.random.uniform(jax.random.key(0), (batch, 7), minval=-10, maxval=10)
+    mixed = rnd.at[0].set(good)
+    cfg = episode.EpisodeConfig()
+    run_mixed = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, cfg))
+    run_one = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg))
+    flat = episode.EpisodeConfig(compact=False)
+    run_flat = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, flat))
+    c_m, t_m = time_call(run_mixed, mixed)
+    c_1, t_1 = time_call(run_one, jnp.asarray(good[None], jnp.float32))
+    _, t_r = time_call(run_mixed, rnd)
+    _, t_rf = time_call(run_flat, rnd)
+    stats = run_mixed(mixed)
+    out = dict(
+        batch=batch,
+        longest=int(stats.balanced.max()),
+        failing_within_50=int(jnp.sum(stats.balanced[1:] < 50)),
+        mixed_s=round(t_m, 4),
+        lone_s=round(t_1, 4),
+        ratio=t_m / t_1,
+        compile_s=round(c_m, 2),
+        random_population_s=round(t_r, 4),
+        random_population_no_compaction_s=round(t_rf, 4),
+    )
+    print(
+        f"mixed batch of {batch} (one balances {out['longest']} steps, {out['failing_within_50']} "
+        f"fail within 50): {t_m:.3f} s; lone episode {t_1:.3f} s; ratio {t_m / t_1:.2f} "
+        f"(target <= 3); compile {c_m:.1f} s",
+        flush=True,
+    )
+    return out
+
+
+def c_reference(path):
+    out = {}
+    for threads in (1, 2):
+        env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+        res = subprocess.run(
+            [path, "batch", "1024", "2000", "5", "512"], env=env, capture_output=True, text=True
+        )
+        m = re.search(r"median_steps_per_s=([0-9.eE+-]+)", res.stdout)
+        rate = float(m.group(1)) if m else float("nan")
+        out[f"threads_{threads}"] = rate
+        print(
+            f"C reference, {threads} thread(s): {rate / 1e6:.2f} M steps/s ({res.stdout.strip()})"
+        )
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures here (atomically)")
+    ap.add_argument("--c-reference", help="path to the built sim_fast of shared/bench")
+    ap.add_argument("--batches", default="1,64,1024,16384")
+    ap.add_argument("--dtypes", default="float32,float64")
+    ap.add_argument("--total-steps", type=int, default=4_000_000)
+    ap.add_argument("--skip-mixed", action="store_true")
+    args = ap.parse_args(argv)
+    print(f"jax {jax.__version__} on {jax.devices()[0].platform}, {os.cpu_count()} CPU(s)")
+    result = dict(versions=versions(), device=str(jax.devices()[0]))
+    if args.c_reference:
+        result["c_reference"] = c_reference(args.c_reference)
+    batches = [int(b) for b in args.batches.split(",")]
+    result["throughput"] = throughput(batches, args.dtypes.split(","), args.total_steps)
+    if args.c_reference:
+        c1 = result["c_reference"]["threads_1"]
+        for row in result["throughput"]:
+            row["ratio_to_c_1core"] = row["steps_per_s"] / c1
+            print(
+                f"{row['dtype']:8s} batch {row['batch']:6d}: {row['ratio_to_c_1core']:.2f}x "
+                "the vectorised C reference on one core"
+            )
+    if not args.skip_mixed:
+        result["mixed_batch"] = mixed_batch()
+    if args.json:
+        write_json_atomic(args.json, result)
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,90 @@
+"""The ``cosyne-jax`` command line: the paper's jobs and the user's."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from physics import _validate
+
+
+class UsageError(ValueError):
+    """Bad command-line input: reported in one line, exit code 2."""
+
+
+def physics_demo(args) -> int:
+    """A fixed stabilising linear controller on task 2a for 100,000 steps (physics showcase)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from physics import episode, tasks
+
+    task = tasks.make("2a")
+    params = task.default_params()
+    # A discrete LQR gain (shared/bench/sim.c), F = 10 tanh(W.s), written as one logistic unit on
+    # the task's scaled inputs: sigma(2 W.s) gives F = 20 (sigma - 0.5) = 10 tanh(W.s).
+    lqr = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
+    w = np.concatenate([2 * lqr * np.array(task.obs_divisors), [0.0]])
+
+    def policy(weights, carry, obs):
+        return carry, jax.nn.sigmoid(weights @ obs)
+
+    batch = args.batch
+    weights = jnp.broadcast_to(jnp.asarray(w, jnp.float32), (batch, w.size))
+    cfg = episode.EpisodeConfig(max_steps=args.steps)
+    run = jax.jit(lambda ws: episode.run(policy, ws, jnp.zeros((batch, 0)), task, params, cfg))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(weights))
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    stats = jax.block_until_ready(run(weights))
+    wall = time.perf_counter() - t0
+    steps = int(np.asarray(stats.balanced).sum())
+    print(f"task 2a, linear regulator as one logistic unit, {batch} cart(s), cap {args.steps}")
+    print(f"steps balanced: {int(stats.balanced[0])} of {args.steps}")
+    print(f"simulated {steps:,} control steps in {wall:.3f} s: {steps / wall / 1e6:.2f} M steps/s")
+    print(f"(compile {compile_s - wall:.2f} s; each step = two RK4 steps of 0.01 s)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="cosyne-jax",
+        description="CoSyNE (Gomez, Schmidhuber & Miikkulainen 2008) and pole balancing in JAX.",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("physics-demo", help="a linear regulator balancing two poles (task 2a)")
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--batch", type=int, default=1)
+    p.set_defaults(func=physics_demo, check=_check_physics_demo)
+    d = sub.add_parser("demo", help="the main job (make demo)")
+    d.set_defaults(func=demo, check=None)
+    return ap
+
+
+def _check_physics_demo(args):
+    _validate.check_int("--steps", args.steps, minimum=1)
+    _validate.check_int("--batch", args.batch, minimum=1)
+
+
+def demo(args) -> int:
+    ns = argparse.Namespace(steps=100_000, batch=1)
+    return physics_demo(ns)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        if args.check is not None:
+            args.check(args)
+        return int(args.func(args) or 0)
+    except (UsageError, ValueError, TypeError) as err:
+        print(f"cosyne-jax {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,183 @@
+"""N unjointed poles on a cart: the equations of motion of the paper's Appendix A.
+
+Gomez, Schmidhuber & Miikkulainen (2008), Appendix A, with the sign and friction conventions of the
+authors' own code of the period (see ``shared/notes/polebalancing.md`` §1):
+
+    x_dd   = (F - mu_c sgn(x_d) + sum_i Ft_i) / (M + sum_i mt_i)
+    th_dd_i = -3 / (4 l_i) (x_dd cos th_i + g sin th_i + mu_p th_d_i / (m_i l_i))
+    Ft_i   = m_i l_i th_d_i^2 sin th_i + 3/4 m_i cos th_i (mu_p th_d_i / (m_i l_i) + g sin th_i)
+    mt_i   = m_i (1 - 3/4 cos^2 th_i)
+
+with g = -9.8 (the sign is folded into g, as in every reference code), l_i the *half* length, and
+sgn(0) = +1. State layout: ``[x, x_dot, theta_1, theta_1_dot, ..., theta_N, theta_N_dot]``,
+SI units, radians.
+
+One control step (``step``) is 0.02 s: two classic RK4 steps of ``tau`` = 0.01 s, force held.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from physics import _validate
+
+Array = jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Traced physics constants (a pytree: ``jax.vmap`` over it for sweeps).
+
+    Pole quantities are arrays of shape (N,), N the number of poles. Derived quantities (effective
+    masses, m_i l_i) are computed inside the derivative, so
+    ``params.replace(pole_half_lengths=...)`` stays consistent.
+    """
+
+    pole_masses: Array
+    pole_half_lengths: Array
+    cart_mass: float | Array = 1.0
+    gravity: float | Array = -9.8
+    cart_friction: float | Array = 0.0005
+    pole_friction: float | Array = 0.000002
+    tau: float | Array = 0.01
+
+    def __post_init__(self):
+        for name in ("pole_masses", "pole_half_lengths", "cart_mass", "tau"):
+            _validate.check_positive(name, getattr(self, name))
+        for name in ("cart_friction", "pole_friction"):
+            _validate.check_nonnegative(name, getattr(self, name))
+        _validate.check_finite("gravity", self.gravity)
+        if (
+            _validate.is_concrete(self.pole_masses)
+            and _validate.is_concrete(self.pole_half_lengths)
+            and np.shape(self.pole_masses) != np.shape(self.pole_half_lengths)
+        ):
+            raise ValueError(
+                "pole_masses and pole_half_lengths must have the same shape (N,), got "
+                f"{np.shape(self.pole_masses)} and {np.shape(self.pole_half_lengths)}"
+            )
+
+    @property
+    def num_poles(self) -> int:
+        return int(np.shape(self.pole_masses)[-1])
+
+    def replace(self, **changes) -> Params:
+        return dataclasses.replace(self, **changes)
+
+
+jax.tree_util.register_dataclass(
+    Params,
+    data_fields=[f.name for f in dataclasses.fields(Params)],
+    meta_fields=[],
+)
+
+
+def single_pole(**overrides) -> Params:
+    """The paper's one-pole system: 0.1 kg pole of half length 0.5 m, with G07's friction."""
+    base = dict(pole_masses=np.array([0.1]), pole_half_lengths=np.array([0.5]))
+    return Params(**{**base, **overrides})
+
+
+def double_pole(**overrides) -> Params:
+    """The paper's two-pole system: poles 0.1 kg / 0.5 m and 0.01 kg / 0.05 m (half lengths)."""
+    base = dict(pole_masses=np.array([0.1, 0.01]), pole_half_lengths=np.array([0.5, 0.05]))
+    return Params(**{**base, **overrides})
+
+
+def state_size(num_poles: int) -> int:
+    return 2 + 2 * num_poles
+
+
+def _check_state(params: Params, state: Array) -> None:
+    n = params.num_poles
+    if np.ndim(state) != 1 or np.shape(state)[0] != state_size(n):
+        raise ValueError(
+            f"state must have shape ({state_size(n)},) for {n} pole(s), got {np.shape(state)}; "
+            "vmap for batches"
+        )
+
+
+def derivative(params: Params, state: Array, force: Array) -> Array:
+    """d state / dt of Appendix A for one cart. Computed in the dtype of `state`."""
+    dtype = state.dtype
+    cast = lambda v: jnp.asarray(v, dtype)  # keeps params from promoting the state
+    m, l = cast(params.pole_masses), cast(params.pole_half_lengths)
+    g, mu_p = cast(params.gravity), cast(params.pole_friction)
+    x_dot, theta, theta_dot = state[1], state[2::2], state[3::2]
+    sin, cos = jnp.sin(theta), jnp.cos(theta)
+    hinge = mu_p * theta_dot / (m * l)
+    eff_force = m * l * theta_dot * theta_dot * sin + 0.75 * m * cos * (hinge + g * sin)
+    eff_mass = m * (1.0 - 0.75 * cos * cos)
+    sgn = jnp.where(x_dot >= 0, 1.0, -1.0).astype(dtype)  # sgn(0) = +1, as in the authors' code
+    x_dd = (cast(force) - cast(params.cart_friction) * sgn + jnp.sum(eff_force)) / (
+        cast(params.cart_mass) + jnp.sum(eff_mass)
+    )
+    theta_dd = -0.75 * (x_dd * cos + g * sin + hinge) / l
+    poles = jnp.stack([theta_dot, theta_dd], axis=-1).reshape(-1)
+    return jnp.concatenate([jnp.stack([x_dot, x_dd]), poles])
+
+
+def rk4(params: Params, state: Array, force: Array) -> Array:
+    """One classic 4th-order Runge-Kutta step of length ``params.tau`` with the force held."""
+    h = jnp.asarray(params.tau, state.dtype)
+    k1 = derivative(params, state, force)
+    k2 = derivative(params, state + 0.5 * h * k1, force)
+    k3 = derivative(params, state + 0.5 * h * k2, force)
+    k4 = derivative(params, state + h * k3, force)
+    return state + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def step(params: Params, state: Array, force: Array) -> Array:
+    """One 0.02 s control step: two RK4 steps of ``tau`` with the force held constant.
+
+    Args:
+      params: physics constants.
+      state: shape (2 + 2N,), ``[x, x_dot, theta_1, theta_1_dot, ...]``.
+      force: scalar force on the cart in newtons (positive pushes toward +x).
+    Returns:
+      the next state, same shape and dtype as `state`.
+    """
+    state = jnp.asarray(state)
+    _check_state(params, state)
+    if np.ndim(force) != 0:
+        raise ValueError(f"force must be a scalar, got shape {np.shape(force)}; vmap for batches")
+    _validate.check_finite("force", force)
+    force = jnp.asarray(force, state.dtype)
+    return rk4(params, rk4(params, state, force), force)
+
+
+def rollout(params: Params, state: Array, forces: Array) -> Array:
+    """Apply `forces` (shape (T,)) in turn from `state`; returns the T next states, shape (T, S)."""
+    state = jnp.asarray(state)
+    _check_state(params, state)
+    if np.ndim(forces) != 1:
+        raise ValueError(f"forces must have shape (T,), got {np.shape(forces)}")
+    _validate.check_finite("forces", forces)
+
+    def body(s, f):
+        s = step(params, s, f)
+        return s, s
+
+    return jax.lax.scan(body, state, jnp.asarray(forces, state.dtype))[1]
+
+
+def energy(params: Params, state: Array) -> Array:
+    """Total mechanical energy (J) of cart and poles treated as uniform rods.
+
+    Used to check the integrator: with friction off and no force, it is conserved. Heights are
+    taken with g's sign convention (g < 0 means gravity pulls the poles down from vertical).
+    """
+    m, l = params.pole_masses, params.pole_half_lengths
+    x_dot, theta, theta_dot = state[1], state[2::2], state[3::2]
+    # Each pole: velocity of its centre is (x_dot + l th_d cos th, -l th_d sin th); inertia m l^2/3.
+    vcx = x_dot + l * theta_dot * jnp.cos(theta)
+    vcy = -l * theta_dot * jnp.sin(theta)
+    kinetic = 0.5 * params.cart_mass * x_dot**2 + jnp.sum(
+        0.5 * m * (vcx**2 + vcy**2) + 0.5 * (m * l**2 / 3.0) * theta_dot**2
+    )
+    potential = jnp.sum(-params.gravity * m * l * jnp.cos(theta))
+    return kinetic + potential
