@@ -1,0 +1,291 @@
+"""CoSyNE: Cooperative Synapse NeuroEvolution (Gomez et al. 2008, Section 4, Algorithm 2).
+
+n subpopulations, one per synaptic weight, of m real numbers each: an n x m matrix, held here as
+rows = networks (population[P, n]). One generation, as the authors' code of the period ran it
+("G07", ``shared/notes/polebalancing.md`` §4):
+
+1. ``ask``: in each subpopulation independently, permute the entries that carry a fitness (all but
+   last generation's offspring; Section 4: "permutes all weights, except the newly inserted
+   offspring"), or under Eq. 1 only those marked with its probability. Every row is then a network
+   to evaluate (generation 1: the m initial ones; later m + l).
+2. ``tell``: each weight gets its network's fitness. If the best fitness has not improved for
+   ``stagnation`` generations, the population is reset (``"burst"``: every weight := best-ever +
+   Cauchy(0.05), G07's default; ``"restart"``: fresh U[-range, range]) and recombination is skipped.
+   Otherwise sort by fitness and keep the best m; the top quarter (nb = m // 4) are parents; 1-point
+   crossover per neuron segment gives l = 2 nb offspring, appended; every weight except the
+   parents' is perturbed with probability ``mutation_rate`` by Cauchy(``cauchy_scale``) noise cut
+   at ``cauchy_cut``.
+
+``loop="paper"`` is the literal Algorithm 2 instead: m networks per generation, the l offspring
+replace the l least fit (lines 9-11), and only the new offspring are mutated (Section 5.3: "each
+weight in a new network"). Fitness is maximised; NaN counts as the worst value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import operators
+from physics import _validate
+
+Array = jax.Array
+
+LOOPS = ("g07", "paper")
+STAGNATION = ("restart", "burst", "none")
+PERMUTATIONS = ("all", "eq1")
+
+
+@dataclasses.dataclass(frozen=True)
+class CosyneConfig:
+    """Static CoSyNE settings (shapes and switches). Changing one recompiles.
+
+    Attributes:
+      num_weights: n, one subpopulation per weight.
+      segments: (start, length) of each neuron's genes; crossover cuts inside each.
+      subpop_size: m (paper: 20 for one pole, 30 for two).
+      loop: ``"g07"`` (authors' code: m + l networks per generation) or ``"paper"``.
+      stagnation: ``"restart"``, ``"burst"`` (G07) or ``"none"``.
+      permutation: ``"all"`` (the paper's experiments) or ``"eq1"`` (Eq. 1 marking).
+    """
+
+    num_weights: int
+    segments: tuple[tuple[int, int], ...]
+    subpop_size: int = 30
+    loop: str = "g07"
+    stagnation: str = "restart"
+    permutation: str = "all"
+
+    def __post_init__(self):
+        _validate.check_int("num_weights", self.num_weights, minimum=1)
+        _validate.check_int("subpop_size", self.subpop_size, minimum=4)
+        _validate.check_choice("loop", self.loop, LOOPS)
+        _validate.check_choice("stagnation", self.stagnation, STAGNATION)
+        _validate.check_choice("permutation", self.permutation, PERMUTATIONS)
+        if self.loop == "paper" and self.num_offspring >= self.subpop_size:
+            raise ValueError("subpop_size too small for the paper loop's replacement")
+        operators.segment_tables(self.segments, self.num_weights)
+
+    @property
+    def num_parents(self) -> int:
+        """nb = m // 4, the top quarter."""
+        return self.subpop_size // 4
+
+    @property
+    def num_offspring(self) -> int:
+        """l = 2 nb: two children per parent."""
+        return 2 * self.num_parents
+
+    @property
+    def population_size(self) -> int:
+        """Rows per ``ask``: m + l (G07) or m (paper)."""
+        return self.subpop_size + (self.num_offspring if self.loop == "g07" else 0)
+
+
+@dataclasses.dataclass(frozen=True)
+class CosyneParams:
+    """Traced hyperparameters (a pytree: vmap over it for sweeps). Defaults: the paper's."""
+
+    mutation_rate: float | Array = 0.3
+    cauchy_scale: float | Array = 0.3
+    cauchy_cut: float | Array = 10.0
+    init_range: float | Array = 10.0
+    burst_scale: float | Array = 0.05
+    stagnation: int | Array = 10
+
+    def __post_init__(self):
+        if _validate.is_concrete(self.mutation_rate):
+            _validate.check_finite("mutation_rate", self.mutation_rate)
+            rate = np.asarray(self.mutation_rate, np.float64)
+            if np.any(rate < 0) or np.any(rate > 1):
+                raise ValueError(f"mutation_rate must lie in [0, 1], got {self.mutation_rate}")
+        for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "stagnation"):
+            _validate.check_positive(name, getattr(self, name))
+
+    def replace(self, **changes) -> CosyneParams:
+        return dataclasses.replace(self, **changes)
+
+
+HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(CosyneParams))
+jax.tree_util.register_dataclass(CosyneParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class CosyneState:
+    """Evolving state of one run (no PRNG key inside).
+
+    Attributes:
+      population: (P, n) rows = networks; column i is subpopulation i.
+      fitness: (P,) the fitness each row was last evaluated with (-inf where none).
+      has_fitness: (P,) rows that carry a fitness (everything but new offspring).
+      evaluate: (P,) rows the next ``ask`` hands out for evaluation.
+      best_weights, best_fitness: best network ever evaluated.
+      reset_best: best fitness since the last reset (stagnation reference).
+      stagnant: generations without improving ``reset_best``.
+      generation: generations told so far.
+      resets: population resets (bursts or restarts) so far.
+    """
+
+    population: Array
+    fitness: Array
+    has_fitness: Array
+    evaluate: Array
+    best_weights: Array
+    best_fitness: Array
+    reset_best: Array
+    stagnant: Array
+    generation: Array
+    resets: Array
+
+
+jax.tree_util.register_dataclass(
+    CosyneState, data_fields=[f.name for f in dataclasses.fields(CosyneState)], meta_fields=[]
+)
+
+
+def _uniform_population(key, shape, init_range):
+    # Weights take JAX's default float: float32, or float64 when x64 is enabled.
+    dtype = jnp.zeros(()).dtype
+    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cosyne:
+    """The strategy: a pure (init, ask, tell) triple over a static config.
+
+    ``init(key, hparams) -> state``; ``ask(key, state, hparams) -> (population[P, n], state)``;
+    ``tell(key, state, population, fitness[P], hparams) -> state``. Rows with
+    ``state.evaluate == False`` need no evaluation (their fitness is ignored).
+    """
+
+    config: CosyneConfig
+    name: str = "cosyne"
+
+    @property
+    def population_size(self) -> int:
+        return self.config.population_size
+
+    @property
+    def num_weights(self) -> int:
+        return self.config.num_weights
+
+    def default_params(self) -> CosyneParams:
+        """The paper's settings; stagnation 20 for G07's burst, 10 for a restart (measured)."""
+        return CosyneParams(stagnation=20 if self.config.stagnation == "burst" else 10)
+
+    def init(self, key: Array, hparams: CosyneParams) -> CosyneState:
+        cfg = self.config
+        p, n, m = cfg.population_size, cfg.num_weights, cfg.subpop_size
+        pop = _uniform_population(key, (p, n), hparams.init_range)
+        rows = jnp.arange(p)
+        return CosyneState(
+            population=pop,
+            fitness=jnp.full((p,), -jnp.inf, jnp.float32),
+            has_fitness=jnp.zeros((p,), bool),
+            evaluate=rows < m,  # generation 1: the m initial networks
+            best_weights=pop[0],
+            best_fitness=jnp.array(-jnp.inf, jnp.float32),
+            reset_best=jnp.array(-jnp.inf, jnp.float32),
+            stagnant=jnp.array(0, jnp.int32),
+            generation=jnp.array(0, jnp.int32),
+            resets=jnp.array(0, jnp.int32),
+        )
+
+    def ask(
+        self, key: Array, state: CosyneState, hparams: CosyneParams
+    ) -> tuple[Array, CosyneState]:
+        del hparams
+        cfg = self.config
+        p, n = cfg.population_size, cfg.num_weights
+        key_mark, key_perm = jax.random.split(key)
+        marked = jnp.broadcast_to(state.has_fitness[:, None], (p, n))
+        if cfg.permutation == "eq1":
+            prob = operators.eq1_probabilities(state.fitness, state.has_fitness, n)
+            marked = marked & (jax.random.uniform(key_mark, (p, n)) < prob[:, None])
+        keys = jax.random.split(key_perm, n)
+        permuted = jax.vmap(operators.permute_marked, in_axes=(0, 1, 1), out_axes=1)(
+            keys, state.population, marked
+        )
+        return permuted, dataclasses.replace(state, population=permuted)
+
+    def tell(
+        self,
+        key: Array,
+        state: CosyneState,
+        population: Array,
+        fitness: Array,
+        hparams: CosyneParams,
+    ) -> CosyneState:
+        cfg = self.config
+        p, n, m = cfg.population_size, cfg.num_weights, cfg.subpop_size
+        nb, nl = cfg.num_parents, cfg.num_offspring
+        key_cross, key_mut_mask, key_mut, key_reset = jax.random.split(key, 4)
+        fitness = jnp.asarray(fitness, jnp.float32)
+        fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
+
+        # Best ever and stagnation, from this generation's evaluations.
+        gen_best_row = jnp.argmax(fitness)
+        gen_best = fitness[gen_best_row]
+        better = gen_best > state.best_fitness
+        best_fitness = jnp.where(better, gen_best, state.best_fitness)
+        best_weights = jnp.where(better, population[gen_best_row], state.best_weights)
+        improved = gen_best > state.reset_best
+        reset_best = jnp.maximum(state.reset_best, gen_best)
+        stagnant = jnp.where(improved, 0, state.stagnant + 1)
+        do_reset = (stagnant >= hparams.stagnation) if cfg.stagnation != "none" else False
+
+        # Recombination: sort (stable, best first), keep the best m, breed from the top quarter.
+        order = jnp.argsort(-fitness, stable=True)
+        ranked, ranked_fit = population[order], fitness[order]
+        children = operators.crossover(key_cross, ranked[:nb], cfg.segments)
+        if cfg.loop == "g07":
+            new_pop = jnp.concatenate([ranked[:m], children])
+            new_fit = jnp.concatenate([ranked_fit[:m], jnp.full((nl,), -jnp.inf)])
+            mutable = jnp.arange(p) >= nb  # all but the parents, offspring included
+        else:
+            new_pop = jnp.concatenate([ranked[: m - nl], children])
+            new_fit = jnp.concatenate([ranked_fit[: m - nl], jnp.full((nl,), -jnp.inf)])
+            mutable = jnp.arange(p) >= m - nl  # the new offspring only
+        has_fit = jnp.arange(p) < p - nl
+        hit = mutable[:, None] & (jax.random.uniform(key_mut_mask, (p, n)) < hparams.mutation_rate)
+        noise = operators.truncated_cauchy(
+            key_mut, (p, n), hparams.cauchy_scale, hparams.cauchy_cut, new_pop.dtype
+        )
+        new_pop = jnp.where(hit, new_pop + noise, new_pop)
+
+        if cfg.stagnation != "none":
+            if cfg.stagnation == "burst":
+                noise = operators.truncated_cauchy(
+                    key_reset, (p, n), hparams.burst_scale, hparams.cauchy_cut, new_pop.dtype
+                )
+                fresh = best_weights[None, :] + noise
+            else:
+                fresh = _uniform_population(key_reset, (p, n), hparams.init_range)
+            new_pop = jnp.where(do_reset, fresh, new_pop)
+            new_fit = jnp.where(do_reset, -jnp.inf, new_fit)
+            has_fit = jnp.where(do_reset, False, has_fit)
+            reset_best = jnp.where(do_reset, -jnp.inf, reset_best)
+            stagnant = jnp.where(do_reset, 0, stagnant)
+
+        return CosyneState(
+            population=new_pop,
+            fitness=new_fit.astype(jnp.float32),
+            has_fitness=has_fit,
+            evaluate=jnp.ones((p,), bool),
+            best_weights=best_weights,
+            best_fitness=best_fitness,
+            reset_best=reset_best,
+            stagnant=stagnant.astype(jnp.int32),
+            generation=state.generation + 1,
+            resets=state.resets + jnp.asarray(do_reset, jnp.int32),
+        )
+
+
+def make(network, subpop_size: int = 30, **switches) -> Cosyne:
+    """CoSyNE for a network spec (anything with ``num_weights`` and ``segments``)."""
+    if network.num_weights < 1:
+        raise ValueError("network must have at least one weight")
+    return Cosyne(CosyneConfig(network.num_weights, network.segments, subpop_size, **switches))

@@ -1,0 +1,308 @@
+"""The solve loop: generations of ask / evaluate / tell until a network solves the task.
+
+Every seed's ``ask`` and ``tell`` are vmapped; the evaluation is not: each generation of every
+seed is flattened into one batch of lanes for ``physics.episode.run``, whose live-lane compaction
+then works across seeds, and a finished seed's lanes start already done, so it costs no further
+simulation. The generation loop is a ``lax.while_loop`` that runs while any seed is unfinished;
+``chunk_generations`` pauses it on the host every K generations (for progress lines and
+checkpoints) with identical results.
+
+Evaluation counting (``shared/notes/polebalancing.md`` §3): every episode counts, and a run stops at
+the first solver in evaluation order within its generation. With the damping fitness (Table 4), each
+generation's best network is then tested with the standard 100,000-step episode; that test is not
+counted as an evaluation (as in NEAT's code; the paper does not say).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import networks
+from physics import _validate, episode
+from physics import fitness as fitness_lib
+from physics.tasks import Task
+
+Array = jax.Array
+FITNESSES = fitness_lib.FITNESSES
+GEN_LIMIT = np.iinfo(np.int32).max
+
+
+@dataclasses.dataclass(frozen=True)
+class SolveSpec:
+    """Everything static about a solve (hashable; one compilation per spec)."""
+
+    strategy: Any
+    network: Any
+    task: Task
+    fitness: str = "standard"
+    damping_variant: str = "state"
+    episode_chunk: int = 64
+
+    @property
+    def standard_config(self) -> episode.EpisodeConfig:
+        return episode.EpisodeConfig(max_steps=self.task.solve_steps, chunk=self.episode_chunk)
+
+    @property
+    def damping_config(self) -> episode.EpisodeConfig:
+        return fitness_lib.damping_config(self.damping_variant, chunk=self.episode_chunk)
+
+
+@dataclasses.dataclass(frozen=True)
+class SolveResult:
+    """Per-seed results, each with leading axis S (seeds).
+
+    Attributes:
+      evaluations: episodes run up to and including the first solver (or the whole budget).
+      generations: generations run.
+      solved: whether a network solved the task within the budget.
+      best_weights: (S, n) the solver, or the best network seen if unsolved.
+      best_fitness: best fitness seen (the run's own fitness measure).
+      resets: population resets (restarts or bursts) the strategy made, where it reports them.
+    """
+
+    evaluations: Array
+    generations: Array
+    solved: Array
+    best_weights: Array
+    best_fitness: Array
+    resets: Array
+
+
+jax.tree_util.register_dataclass(
+    SolveResult, data_fields=[f.name for f in dataclasses.fields(SolveResult)], meta_fields=[]
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class SolveCarry:
+    """The whole run's carry (keys live here: it is the run, not a strategy state)."""
+
+    keys: Array
+    states: Any
+    evaluations: Array
+    generations: Array
+    solved: Array
+    done: Array
+    solver_weights: Array
+    loop_count: Array
+
+
+jax.tree_util.register_dataclass(
+    SolveCarry, data_fields=[f.name for f in dataclasses.fields(SolveCarry)], meta_fields=[]
+)
+
+
+def _per_seed(tree, num_seeds):
+    """Broadcast every leaf to a leading seed axis (shared hyperparameters -> one per seed)."""
+
+    def leaf(x):
+        x = jnp.asarray(x)
+        if x.ndim >= 1 and x.shape[0] == num_seeds:
+            return x
+        return jnp.broadcast_to(x, (num_seeds, *x.shape))
+
+    return jax.tree.map(leaf, tree)
+
+
+def _evaluate(spec: SolveSpec, params, pops, valid, done):
+    """Fitness (S, P), evaluations this generation (S,), solved (S,), solver weights (S, n)."""
+    s, p, n = pops.shape
+    net, task = spec.network, spec.task
+    flat = pops.reshape(s * p, n)
+    carry0 = jnp.broadcast_to(net.init_carry(), (s * p, *net.init_carry().shape))
+    seeds = jnp.arange(s)
+    if spec.fitness == "standard":
+        stats = episode.run(
+            net.apply, flat, carry0, task, params, spec.standard_config, active=valid.reshape(-1)
+        )
+        fit = fitness_lib.standard(stats).reshape(s, p)
+        hit = (stats.balanced >= task.solve_steps).reshape(s, p) & valid
+        first = jnp.argmax(hit, axis=1)
+        counted = jnp.cumsum(valid, axis=1)[seeds, first]  # valid rows up to the first solver
+        solved = jnp.any(hit, axis=1)
+        evals = jnp.where(solved, counted, jnp.sum(valid, axis=1))
+        return jnp.where(valid, fit, -jnp.inf), evals, solved, pops[seeds, first]
+    stats = episode.run(
+        net.apply, flat, carry0, task, params, spec.damping_config, active=valid.reshape(-1)
+    )
+    fit = jnp.where(valid, fitness_lib.damping(stats, spec.damping_variant).reshape(s, p), -jnp.inf)
+    champions = pops[seeds, jnp.argmax(fit, axis=1)]
+    test = episode.run(
+        net.apply, champions, carry0[:s], task, params, spec.standard_config, active=~done
+    )
+    solved = (test.balanced >= task.solve_steps) & ~done
+    return fit, jnp.sum(valid, axis=1), solved, champions
+
+
+def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry) -> SolveCarry:
+    strategy = spec.strategy
+    keys = jax.vmap(lambda k: jax.random.split(k, 3))(c.keys)
+    next_keys, key_ask, key_tell = keys[:, 0], keys[:, 1], keys[:, 2]
+    pops, asked = jax.vmap(strategy.ask)(key_ask, c.states, hparams)
+    valid = asked.evaluate & ~c.done[:, None]
+    fit, evals, solved_now, solver = _evaluate(spec, params, pops, valid, c.done)
+    told = jax.vmap(strategy.tell)(key_tell, asked, pops, fit, hparams)
+    live = ~c.done
+
+    def keep_live(new, old):
+        mask = live.reshape(live.shape + (1,) * (new.ndim - 1))
+        return jnp.where(mask, new, old)
+
+    evaluations = c.evaluations + jnp.where(live, evals, 0).astype(jnp.int32)
+    solved_now = solved_now & live
+    solved = c.solved | solved_now
+    return SolveCarry(
+        keys=keep_live(next_keys, c.keys),
+        states=jax.tree.map(keep_live, told, c.states),
+        evaluations=evaluations,
+        generations=c.generations + live.astype(jnp.int32),
+        solved=solved,
+        done=c.done | solved | (evaluations >= max_evaluations),
+        solver_weights=jnp.where(solved_now[:, None], solver, c.solver_weights),
+        loop_count=c.loop_count + 1,
+    )
+
+
+def _init(spec: SolveSpec, keys, hparams) -> SolveCarry:
+    s = keys.shape[0]
+    split = jax.vmap(jax.random.split)(keys)
+    states = jax.vmap(spec.strategy.init)(split[:, 0], hparams)
+    n = spec.strategy.num_weights
+    return SolveCarry(
+        keys=split[:, 1],
+        states=states,
+        evaluations=jnp.zeros((s,), jnp.int32),
+        generations=jnp.zeros((s,), jnp.int32),
+        solved=jnp.zeros((s,), bool),
+        done=jnp.zeros((s,), bool),
+        solver_weights=jnp.zeros((s, n), states.population.dtype),
+        loop_count=jnp.array(0, jnp.int32),
+    )
+
+
+def _run(spec, carry, hparams, params, max_evaluations, gen_limit):
+    def cond(c):
+        return jnp.any(~c.done) & (c.loop_count < gen_limit)
+
+    return jax.lax.while_loop(
+        cond, lambda c: _generation(spec, hparams, params, max_evaluations, c), carry
+    )
+
+
+init_jit = jax.jit(_init, static_argnums=0)
+run_jit = jax.jit(_run, static_argnums=0)
+
+
+def result(carry: SolveCarry) -> SolveResult:
+    """Per-seed results from a run's carry."""
+    states = carry.states
+    best = getattr(states, "best_weights", carry.solver_weights)
+    best_fit = getattr(states, "best_fitness", jnp.full(carry.solved.shape, jnp.nan))
+    resets = getattr(states, "resets", jnp.zeros(carry.solved.shape, jnp.int32))
+    return SolveResult(
+        evaluations=carry.evaluations,
+        generations=carry.generations,
+        solved=carry.solved,
+        best_weights=jnp.where(carry.solved[:, None], carry.solver_weights, best),
+        best_fitness=best_fit,
+        resets=resets,
+    )
+
+
+def seed_keys(seed: int, num_seeds: int) -> Array:
+    """Per-seed keys: seed i's stream does not depend on how many seeds run beside it."""
+    base = jax.random.key(seed)
+    return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_seeds))
+
+
+def prepare(
+    keys: Array,
+    strategy,
+    network,
+    task: Task,
+    *,
+    fitness: str = "standard",
+    max_evaluations: int = 100_000,
+    hparams=None,
+    params=None,
+    damping_variant: str = "state",
+    episode_chunk: int = 64,
+):
+    """Validate the arguments and build (spec, carry, hparams, params, budget) for ``run_jit``."""
+    _validate.check_choice("fitness", fitness, FITNESSES)
+    _validate.check_choice("damping variant", damping_variant, fitness_lib.DAMPING_VARIANTS)
+    _validate.check_int("max_evaluations", max_evaluations, minimum=1, maximum=2**31 - 2)
+    networks.check_matches_task(network, task)
+    if strategy.num_weights != network.num_weights:
+        raise ValueError(
+            f"strategy evolves {strategy.num_weights} weights, network has {network.num_weights}"
+        )
+    keys = jnp.asarray(keys)
+    if not jnp.issubdtype(keys.dtype, jax.dtypes.prng_key) or keys.ndim != 1:
+        raise ValueError("keys must be a 1-D array of PRNG keys, one per seed (see seed_keys)")
+    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk)
+    hparams = strategy.default_params() if hparams is None else hparams
+    hparams = _per_seed(hparams, keys.shape[0])
+    params = task.default_params() if params is None else params
+    carry = init_jit(spec, keys, hparams)
+    return spec, carry, hparams, params, jnp.int32(max_evaluations)
+
+
+def solve(
+    keys: Array,
+    strategy,
+    network,
+    task: Task,
+    *,
+    fitness: str = "standard",
+    max_evaluations: int = 100_000,
+    hparams=None,
+    params=None,
+    damping_variant: str = "state",
+    chunk_generations: int | None = None,
+    progress: Callable[[SolveCarry], None] | None = None,
+    episode_chunk: int = 64,
+) -> SolveResult:
+    """Run a strategy on a pole-balancing task until each seed solves it or spends its budget.
+
+    Args:
+      keys: PRNG keys, shape (S,): one independent run per key (``seed_keys(seed, S)``).
+      strategy: an (init, ask, tell) strategy, e.g. ``cosyne_jax.cosyne.make(network)``.
+      network: the network spec whose weights the strategy evolves.
+      task: ``physics.tasks.make(...)``.
+      fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
+      max_evaluations: the per-seed budget of episodes.
+      hparams: strategy hyperparameters, shared or with leading axis S (sweeps).
+      params: physics constants (default: the task's).
+      damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
+      chunk_generations: return to the host every K generations (same results).
+      progress: called with the carry after each chunk.
+    """
+    spec, carry, hparams, params, budget = prepare(
+        keys,
+        strategy,
+        network,
+        task,
+        fitness=fitness,
+        max_evaluations=max_evaluations,
+        hparams=hparams,
+        params=params,
+        damping_variant=damping_variant,
+        episode_chunk=episode_chunk,
+    )
+    if chunk_generations is None:
+        carry = run_jit(spec, carry, hparams, params, budget, jnp.int32(GEN_LIMIT))
+    else:
+        k = _validate.check_int("chunk_generations", chunk_generations, minimum=1)
+        while bool(jnp.any(~carry.done)):
+            limit = jnp.int32(min(int(carry.loop_count) + k, GEN_LIMIT))
+            carry = run_jit(spec, carry, hparams, params, budget, limit)
+            if progress is not None:
+                progress(carry)
+    return result(carry)

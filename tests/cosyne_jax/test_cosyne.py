@@ -1,0 +1,180 @@
+"""The CoSyNE strategy (Algorithm 2, G07 loop): init / ask / tell against their definitions."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cosyne_jax import cosyne, networks
+
+NET = networks.FullyRecurrent(4, 2)  # 12 weights, two 6-weight neuron segments
+
+
+def strategy(**kw):
+    return cosyne.make(NET, kw.pop("m", 20), **kw)
+
+
+def test_init_shapes_and_first_generation():
+    s = strategy()
+    st = s.init(jax.random.key(0), s.default_params())
+    assert st.population.shape == (30, 12)  # m + l = 20 + 10
+    assert int(st.evaluate.sum()) == 20  # generation 1 evaluates the m initial networks
+    assert not bool(st.has_fitness.any())
+    assert float(jnp.abs(st.population).max()) <= 10.0
+
+
+def test_ask_permutes_only_entries_with_fitness():
+    s = strategy()
+    hp = s.default_params()
+    st = s.init(jax.random.key(0), hp)
+    fit = jnp.arange(30.0)
+    st = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    before = np.asarray(st.population)
+    pop, st2 = s.ask(jax.random.key(2), st, hp)
+    after = np.asarray(pop)
+    has = np.asarray(st.has_fitness)
+    assert has.sum() == 20 and not has[20:].any()
+    np.testing.assert_array_equal(after[~has], before[~has])  # new offspring are not moved
+    for i in range(12):  # each subpopulation is a permutation of itself
+        assert sorted(after[has, i]) == sorted(before[has, i])
+    assert not np.array_equal(after[has], before[has])
+    # Columns are permuted independently: rows are not moved as whole networks.
+    moved_rows = {tuple(r) for r in after[has]} & {tuple(r) for r in before[has]}
+    assert len(moved_rows) < 5
+    np.testing.assert_array_equal(np.asarray(st2.population), after)
+
+
+def test_tell_keeps_best_m_and_breeds_from_top_quarter():
+    s = strategy()
+    hp = s.default_params().replace(mutation_rate=0.0)
+    st = s.init(jax.random.key(0), hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(30, bool)})
+    fit = jax.random.permutation(jax.random.key(5), 30).astype(jnp.float32)
+    new = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    order = np.argsort(-np.asarray(fit), kind="stable")
+    ranked = np.asarray(st.population)[order]
+    np.testing.assert_array_equal(np.asarray(new.population[:20]), ranked[:20])
+    np.testing.assert_array_equal(np.asarray(new.fitness[:20]), np.asarray(fit)[order][:20])
+    kids = np.asarray(new.population[20:])
+    parents = ranked[:5]
+    for k in kids:  # every child gene is the same position of one of the 5 parents
+        assert all(np.any(parents[:, i] == k[i]) for i in range(12))
+    assert float(new.best_fitness) == 29.0
+    np.testing.assert_array_equal(np.asarray(new.best_weights), ranked[0])
+
+
+def test_mutation_rate_and_parents_untouched():
+    s = strategy(m=40)
+    hp = s.default_params()
+    st = s.init(jax.random.key(0), hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(60, bool)})
+    fit = jnp.arange(60.0)[::-1]  # already sorted: ranked == population
+    hp0 = hp.replace(mutation_rate=0.0)
+    base = s.tell(jax.random.key(1), st, st.population, fit, hp0)
+    mut = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    changed = np.asarray(base.population != mut.population)
+    assert not changed[:10].any()  # the nb = 10 parents are never mutated
+    rate = changed[10:].mean()
+    assert rate == pytest.approx(0.3, abs=0.04)
+    d = np.asarray(mut.population - base.population)[changed]
+    assert np.all(np.abs(d) <= 10.0 + 1e-5)
+    assert np.median(np.abs(d)) == pytest.approx(0.3, rel=0.25)  # |Cauchy(0.3)| median = 0.3
+
+
+def test_nan_fitness_is_worst():
+    s = strategy()
+    hp = s.default_params().replace(mutation_rate=0.0)
+    st = s.init(jax.random.key(0), hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(30, bool)})
+    fit = jnp.ones(30).at[0].set(jnp.nan).at[1].set(5.0)
+    new = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    np.testing.assert_array_equal(np.asarray(new.population[0]), np.asarray(st.population[1]))
+    assert float(new.best_fitness) == 5.0
+    assert not np.any(np.all(np.asarray(new.population[:20]) == np.asarray(st.population[0]), 1))
+
+
+def test_paper_loop_replaces_least_fit():
+    s = strategy(loop="paper")
+    hp = s.default_params().replace(mutation_rate=0.0)
+    st = s.init(jax.random.key(0), hp)
+    assert st.population.shape == (20, 12) and bool(st.evaluate.all())
+    fit = jnp.arange(20.0)
+    new = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    ranked = np.asarray(st.population)[::-1]
+    np.testing.assert_array_equal(np.asarray(new.population[:10]), ranked[:10])
+    assert not bool(new.has_fitness[10:].any())  # 10 offspring replaced the 10 least fit
+
+
+@pytest.mark.parametrize("mode", ["restart", "burst"])
+def test_stagnation_resets_population(mode):
+    s = strategy(stagnation=mode)
+    hp = s.default_params().replace(stagnation=3)
+    st = s.init(jax.random.key(0), hp)
+    tell = jax.jit(s.tell)
+    for g in range(4):
+        pop, st = s.ask(jax.random.key(10 + g), st, hp)
+        st = tell(jax.random.key(g), st, pop, jnp.ones(30), hp)
+    # Generation 1 improves on -inf, then 3 flat generations trigger the reset.
+    assert int(st.resets) == 1 and not bool(st.has_fitness.any())
+    if mode == "burst":
+        spread = np.median(np.abs(np.asarray(st.population - st.best_weights[None, :])))
+        assert spread < 0.2  # best-ever + Cauchy(0.05)
+    else:
+        assert float(jnp.abs(st.population).max()) > 5.0
+
+
+def test_tell_jit_equals_nojit():
+    s = strategy(permutation="eq1")
+    hp = s.default_params()
+    st = s.init(jax.random.key(0), hp)
+    fit = jnp.arange(30.0)
+    a = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    b = jax.jit(s.tell)(jax.random.key(1), st, st.population, fit, hp)
+    chex.assert_trees_all_close(a, b, rtol=1e-5, atol=1e-5)  # tan may fuse differently
+    pa, _ = s.ask(jax.random.key(2), a, hp)
+    pb, _ = jax.jit(s.ask)(jax.random.key(2), b, hp)
+    chex.assert_trees_all_close(pa, pb, rtol=1e-5, atol=1e-5)
+
+
+def test_hparams_vmap_for_sweeps():
+    s = strategy()
+    rates = jnp.array([0.0, 0.3, 1.0])
+    hp = s.default_params().replace(mutation_rate=rates)
+    hp = jax.tree.map(lambda x: jnp.broadcast_to(x, (3,)), hp)
+    st = jax.vmap(s.init, (None, 0))(jax.random.key(0), hp)
+    assert st.population.shape == (3, 30, 12)
+    pops, st = jax.vmap(s.ask, (None, 0, 0))(jax.random.key(1), st, hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones((3, 30), bool)})
+    fit = jnp.broadcast_to(jnp.arange(30.0)[::-1], (3, 30))
+    new = jax.vmap(s.tell, (None, 0, 0, 0, 0))(jax.random.key(2), st, pops, fit, hp)
+    changed = np.asarray(new.population[:, 7:20] != pops[:, 7:20]).mean(axis=(1, 2))
+    assert changed[0] == 0.0 and 0.15 < changed[1] < 0.45 and changed[2] == 1.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(m=3), "subpop_size"),
+        (dict(loop="literal"), "unknown loop"),
+        (dict(stagnation="sometimes"), "unknown stagnation"),
+        (dict(permutation="half"), "unknown permutation"),
+    ],
+)
+def test_bad_config(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        strategy(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(mutation_rate=1.5), "mutation_rate"),
+        (dict(cauchy_scale=0.0), "cauchy_scale"),
+        (dict(init_range=-1.0), "init_range"),
+        (dict(stagnation=0), "stagnation"),
+    ],
+)
+def test_bad_hparams(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cosyne.CosyneParams(**kwargs)
