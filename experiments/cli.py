@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 
+from experiments import solve_cmd
 from physics import _validate
 
 
@@ -59,7 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--batch", type=int, default=1)
     p.set_defaults(func=physics_demo, check=_check_physics_demo)
-    d = sub.add_parser("demo", help="the main job (make demo)")
+    s = sub.add_parser("solve", help="run CoSyNE on a pole-balancing task over many seeds")
+    solve_cmd.add_solve_arguments(s)
+    s.set_defaults(func=solve_cmd.run_solve, check=solve_cmd.check_solve_arguments)
+    r = sub.add_parser("replay", help="replay a controller file in float64")
+    solve_cmd.add_replay_arguments(r)
+    r.set_defaults(func=solve_cmd.run_replay, check=solve_cmd.check_replay_arguments)
+    d = sub.add_parser("demo", help="the main job (make demo): solve task 2b over 50 seeds")
     d.set_defaults(func=demo, check=None)
     return ap
 
@@ -70,8 +77,10 @@ def _check_physics_demo(args):
 
 
 def demo(args) -> int:
-    ns = argparse.Namespace(steps=100_000, batch=1)
-    return physics_demo(ns)
+    """The hardest task of the paper, 2b (two poles, no velocities), over 50 seeds."""
+    ns = build_parser().parse_args(["solve", "--task", "2b", "--seeds", "50"])
+    solve_cmd.check_solve_arguments(ns)
+    return solve_cmd.run_solve(ns)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,86 @@
+"""The solve loop: a real solve of task 1a, and the JAX contract (seeds, chunks, retracing)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cosyne_jax import cosyne, networks, solve
+from physics import tasks
+
+TASK = tasks.make("1a")
+NET = networks.for_task(TASK)
+STRAT = cosyne.make(NET, 20)
+KEYS = solve.seed_keys(0, 4)
+
+
+@pytest.fixture(scope="module")
+def fused():
+    return solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000)
+
+
+def test_small_solve_of_1a(fused):
+    ev = np.asarray(fused.evaluations)
+    assert bool(fused.solved.all())
+    assert np.all(ev >= 1) and np.all(ev < 5_000)
+    assert np.all(np.asarray(fused.best_fitness) == TASK.solve_steps + 1)
+    # The reported solver really balances 100,000 steps (float64 replay).
+    from physics import episode
+
+    with jax.enable_x64(True):
+        w = jnp.asarray(np.asarray(fused.best_weights), jnp.float64)
+        stats = episode.run(NET.apply, w, jnp.zeros((4, 0)), TASK, TASK.default_params())
+    assert np.all(np.asarray(stats.balanced) >= 99_000)
+
+
+def test_evaluations_count_up_to_first_solver(fused):
+    # m = 20 in generation 1, then m + l = 30 per generation until the solver's position.
+    ev, gens = np.asarray(fused.evaluations), np.asarray(fused.generations)
+    assert np.all(ev > 20 + 30 * (gens - 2))
+    assert np.all(ev <= 20 + 30 * (gens - 1))
+
+
+def test_same_seed_same_numbers_and_no_retrace(fused):
+    before = solve.run_jit._cache_size()
+    again = solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000)
+    assert solve.run_jit._cache_size() == before
+    np.testing.assert_array_equal(np.asarray(again.evaluations), np.asarray(fused.evaluations))
+
+
+def test_seed_batch_equals_python_loop(fused):
+    for i in range(2):
+        one = solve.solve(KEYS[i : i + 1], STRAT, NET, TASK, max_evaluations=5_000)
+        assert int(one.evaluations[0]) == int(fused.evaluations[i])
+        np.testing.assert_array_equal(
+            np.asarray(one.best_weights[0]), np.asarray(fused.best_weights[i])
+        )
+
+
+def test_chunked_equals_fused(fused):
+    seen = []
+    chunked = solve.solve(
+        KEYS, STRAT, NET, TASK, max_evaluations=5_000, chunk_generations=2, progress=seen.append
+    )
+    np.testing.assert_array_equal(np.asarray(chunked.evaluations), np.asarray(fused.evaluations))
+    np.testing.assert_array_equal(np.asarray(chunked.best_weights), np.asarray(fused.best_weights))
+    assert len(seen) >= 2
+
+
+def test_budget_stops_unsolved_seeds():
+    res = solve.solve(KEYS[:2], STRAT, NET, TASK, max_evaluations=25)
+    # Generation 1 (20) is under budget, generation 2 (30 more) passes it.
+    assert np.all(np.asarray(res.evaluations) <= 50)
+    assert np.all(~np.asarray(res.solved) | (np.asarray(res.evaluations) <= 50))
+
+
+def test_bad_solve_arguments():
+    with pytest.raises(ValueError, match="unknown fitness"):
+        solve.solve(KEYS, STRAT, NET, TASK, fitness="speed")
+    with pytest.raises(ValueError, match="max_evaluations"):
+        solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=0)
+    with pytest.raises(ValueError, match="num_inputs"):
+        solve.solve(KEYS, STRAT, networks.SingleLayer(4), TASK)
+    with pytest.raises(ValueError, match="keys"):
+        solve.solve(jnp.zeros(3), STRAT, NET, TASK)
+    with pytest.raises(ValueError, match="strategy evolves"):
+        solve.solve(KEYS, cosyne.make(networks.SingleLayer(7)), NET, TASK)
