@@ -105,20 +105,31 @@ def derivative(params: Params, state: Array, force: Array) -> Array:
     """d state / dt of Appendix A for one cart. Computed in the dtype of `state`."""
     dtype = state.dtype
     cast = lambda v: jnp.asarray(v, dtype)  # keeps params from promoting the state
-    m, l = cast(params.pole_masses), cast(params.pole_half_lengths)
+    masses, halves = cast(params.pole_masses), cast(params.pole_half_lengths)
     g, mu_p = cast(params.gravity), cast(params.pole_friction)
-    x_dot, theta, theta_dot = state[1], state[2::2], state[3::2]
-    sin, cos = jnp.sin(theta), jnp.cos(theta)
-    hinge = mu_p * theta_dot / (m * l)
-    eff_force = m * l * theta_dot * theta_dot * sin + 0.75 * m * cos * (hinge + g * sin)
-    eff_mass = m * (1.0 - 0.75 * cos * cos)
+    x_dot = state[1]
+    # One scalar expression per pole (a static loop) rather than strided slices of the state: under
+    # vmap XLA then keeps each variable a contiguous column, about 3x faster for 16k-cart batches
+    # (benchmarks/physics_throughput.py).
+    sum_force, sum_mass, poles = 0.0, 0.0, []
+    for i in range(params.num_poles):
+        theta, theta_dot = state[2 + 2 * i], state[3 + 2 * i]
+        m, l = masses[..., i], halves[..., i]
+        sin, cos = jnp.sin(theta), jnp.cos(theta)
+        hinge = mu_p * theta_dot / (m * l)
+        sum_force = (
+            sum_force + m * l * theta_dot * theta_dot * sin + 0.75 * m * cos * (hinge + g * sin)
+        )
+        sum_mass = sum_mass + m * (1.0 - 0.75 * cos * cos)
+        poles.append((theta_dot, sin, cos, hinge, l))
     sgn = jnp.where(x_dot >= 0, 1.0, -1.0).astype(dtype)  # sgn(0) = +1, as in the authors' code
-    x_dd = (cast(force) - cast(params.cart_friction) * sgn + jnp.sum(eff_force)) / (
-        cast(params.cart_mass) + jnp.sum(eff_mass)
+    x_dd = (cast(force) - cast(params.cart_friction) * sgn + sum_force) / (
+        cast(params.cart_mass) + sum_mass
     )
-    theta_dd = -0.75 * (x_dd * cos + g * sin + hinge) / l
-    poles = jnp.stack([theta_dot, theta_dd], axis=-1).reshape(-1)
-    return jnp.concatenate([jnp.stack([x_dot, x_dd]), poles])
+    out = [x_dot, x_dd]
+    for theta_dot, sin, cos, hinge, l in poles:
+        out += [theta_dot, -0.75 * (x_dd * cos + g * sin + hinge) / l]
+    return jnp.stack(out)
 
 
 def rk4(params: Params, state: Array, force: Array) -> Array:
