@@ -84,3 +84,13 @@ def test_bad_solve_arguments():
         solve.solve(jnp.zeros(3), STRAT, NET, TASK)
     with pytest.raises(ValueError, match="strategy evolves"):
         solve.solve(KEYS, cosyne.make(networks.SingleLayer(7)), NET, TASK)
+
+
+def test_damping_fitness_solve_counts_whole_generations():
+    # Task 1a keeps the test fast; the damping path (1,000-step fitness, then an uncounted
+    # 100,000-step test of each generation's best) is the same as for 2b.
+    res = solve.solve(KEYS[:2], STRAT, NET, TASK, fitness="damping", max_evaluations=20_000)
+    ev, gens = np.asarray(res.evaluations), np.asarray(res.generations)
+    assert bool(res.solved.all())
+    np.testing.assert_array_equal(ev, 20 + 30 * (gens - 1))  # no partial generation counted
+    assert np.all(np.asarray(res.best_fitness) <= 1.0)
