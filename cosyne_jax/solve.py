@@ -98,22 +98,72 @@ jax.tree_util.register_dataclass(
 )
 
 
-def _per_seed(tree, num_seeds):
-    """Broadcast every leaf to a leading seed axis (shared hyperparameters -> one per seed)."""
+def _per_seed(tree, num_seeds, reference):
+    """Give every hyperparameter leaf a leading seed axis.
 
-    def leaf(x):
-        x = jnp.asarray(x)
-        if x.ndim >= 1 and x.shape[0] == num_seeds:
+    A leaf shaped like the strategy's default is shared (broadcast); one with an extra leading axis
+    of length S is per seed already. Comparing with the default, not guessing from the first axis,
+    keeps a vector hyperparameter of length S (e.g. CMA-ES's recombination weights) shared.
+    """
+
+    def leaf(x, ref):
+        x, shape = jnp.asarray(x), np.shape(ref)
+        if x.shape == shape:
+            return jnp.broadcast_to(x, (num_seeds, *shape))
+        if x.shape == (num_seeds, *shape):
             return x
-        return jnp.broadcast_to(x, (num_seeds, *x.shape))
+        raise ValueError(
+            f"hyperparameter leaf of shape {x.shape}: expected {shape} (shared) or "
+            f"{(num_seeds, *shape)} (one per seed)"
+        )
 
-    return jax.tree.map(leaf, tree)
+    try:
+        return jax.tree.map(leaf, tree, reference)
+    except (ValueError, TypeError) as err:
+        if "hyperparameter leaf" in str(err):
+            raise
+        raise ValueError(
+            f"hparams must have the structure of the strategy's default_params(): {err}"
+        ) from err
+
+
+def per_seed_params(params, num_seeds: int):
+    """Physics constants with a leading seed axis on every leaf (for sweeps over physics).
+
+    Shared constants (pole arrays of shape (N,), scalars) are returned as they are when nothing is
+    per seed; as soon as one leaf has a seed axis (pole arrays (S, N), scalars (S,)), every leaf
+    is broadcast to it.
+    """
+    poles = ("pole_masses", "pole_half_lengths")
+    fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    per_seed = any(np.ndim(v) == (2 if k in poles else 1) for k, v in fields.items())
+    if not per_seed:
+        return params
+    out = {}
+    for name, value in fields.items():
+        shape = np.shape(value)
+        core = shape[-1:] if name in poles else ()
+        if shape not in (core, (num_seeds, *core)):
+            raise ValueError(
+                f"per-seed params need leading axis {num_seeds} (one per seed): {name} has "
+                f"shape {shape}"
+            )
+        out[name] = jnp.broadcast_to(jnp.asarray(value), (num_seeds, *core))
+    return dataclasses.replace(params, **out)
+
+
+def _lane_params(params, members: int):
+    """Per-seed physics (S, ...) -> per-lane (S * P, ...); shared physics is left alone."""
+    if np.ndim(params.pole_masses) == 1:
+        return params
+    return jax.tree.map(lambda x: jnp.repeat(x, members, axis=0), params)
 
 
 def _evaluate(spec: SolveSpec, params, pops, valid, done):
     """Fitness (S, P), evaluations this generation (S,), solved (S,), solver weights (S, n)."""
     s, p, n = pops.shape
     net, task = spec.network, spec.task
+    seed_params, params = params, _lane_params(params, p)
     flat = pops.reshape(s * p, n)
     carry0 = jnp.broadcast_to(net.init_carry(), (s * p, *net.init_carry().shape))
     seeds = jnp.arange(s)
@@ -134,7 +184,7 @@ def _evaluate(spec: SolveSpec, params, pops, valid, done):
     fit = jnp.where(valid, fitness_lib.damping(stats, spec.damping_variant).reshape(s, p), -jnp.inf)
     champions = pops[seeds, jnp.argmax(fit, axis=1)]
     test = episode.run(
-        net.apply, champions, carry0[:s], task, params, spec.standard_config, active=~done
+        net.apply, champions, carry0[:s], task, seed_params, spec.standard_config, active=~done
     )
     solved = (test.balanced >= task.solve_steps) & ~done
     return fit, jnp.sum(valid, axis=1), solved, champions
@@ -169,7 +219,7 @@ def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry
     )
 
 
-def _init(spec: SolveSpec, keys, hparams) -> SolveCarry:
+def _init(spec: SolveSpec, keys, hparams, active) -> SolveCarry:
     s = keys.shape[0]
     split = jax.vmap(jax.random.split)(keys)
     states = jax.vmap(spec.strategy.init)(split[:, 0], hparams)
@@ -180,8 +230,8 @@ def _init(spec: SolveSpec, keys, hparams) -> SolveCarry:
         evaluations=jnp.zeros((s,), jnp.int32),
         generations=jnp.zeros((s,), jnp.int32),
         solved=jnp.zeros((s,), bool),
-        done=jnp.zeros((s,), bool),
-        solver_weights=jnp.zeros((s, n), states.population.dtype),
+        done=~active,
+        solver_weights=jnp.zeros((s, n), jnp.zeros(()).dtype),
         loop_count=jnp.array(0, jnp.int32),
     )
 
@@ -233,8 +283,14 @@ def prepare(
     params=None,
     damping_variant: str = "state",
     episode_chunk: int = 64,
+    active=None,
 ):
-    """Validate the arguments and build (spec, carry, hparams, params, budget) for ``run_jit``."""
+    """Validate the arguments and build (spec, carry, hparams, params, budget) for ``run_jit``.
+
+    ``params`` may carry a leading seed axis (``per_seed_params``) and ``hparams`` too, so one
+    compiled run covers a grid of configurations; ``active`` (bool (S,)) marks padding seeds that
+    should not run (they start finished, with 0 evaluations).
+    """
     _validate.check_choice("fitness", fitness, FITNESSES)
     _validate.check_choice("damping variant", damping_variant, fitness_lib.DAMPING_VARIANTS)
     _validate.check_int("max_evaluations", max_evaluations, minimum=1, maximum=2**31 - 2)
@@ -247,10 +303,17 @@ def prepare(
     if not jnp.issubdtype(keys.dtype, jax.dtypes.prng_key) or keys.ndim != 1:
         raise ValueError("keys must be a 1-D array of PRNG keys, one per seed (see seed_keys)")
     spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk)
-    hparams = strategy.default_params() if hparams is None else hparams
-    hparams = _per_seed(hparams, keys.shape[0])
+    default = strategy.default_params()
+    hparams = default if hparams is None else hparams
+    hparams = _per_seed(hparams, keys.shape[0], default)
     params = task.default_params() if params is None else params
-    carry = init_jit(spec, keys, hparams)
+    params = per_seed_params(params, keys.shape[0])
+    if active is None:
+        active = jnp.ones(keys.shape, bool)
+    active = jnp.asarray(active, bool)
+    if active.shape != keys.shape:
+        raise ValueError(f"active must have shape {keys.shape} (one per seed), got {active.shape}")
+    carry = init_jit(spec, keys, hparams, active)
     return spec, carry, hparams, params, jnp.int32(max_evaluations)
 
 
@@ -268,6 +331,7 @@ def solve(
     chunk_generations: int | None = None,
     progress: Callable[[SolveCarry], None] | None = None,
     episode_chunk: int = 64,
+    active=None,
 ) -> SolveResult:
     """Run a strategy on a pole-balancing task until each seed solves it or spends its budget.
 
@@ -279,10 +343,12 @@ def solve(
       fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
       max_evaluations: the per-seed budget of episodes.
       hparams: strategy hyperparameters, shared or with leading axis S (sweeps).
-      params: physics constants (default: the task's).
+      params: physics constants (default: the task's), shared or per seed (``per_seed_params``).
       damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
       chunk_generations: return to the host every K generations (same results).
       progress: called with the carry after each chunk.
+      episode_chunk: control steps per scan chunk between live-lane checks.
+      active: bool (S,); False marks padding seeds that do not run.
     """
     spec, carry, hparams, params, budget = prepare(
         keys,
@@ -295,6 +361,7 @@ def solve(
         params=params,
         damping_variant=damping_variant,
         episode_chunk=episode_chunk,
+        active=active,
     )
     if chunk_generations is None:
         carry = run_jit(spec, carry, hparams, params, budget, jnp.int32(GEN_LIMIT))

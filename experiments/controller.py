@@ -33,8 +33,8 @@ EQUATIONS = {
 }
 
 
-def describe_task(task: tasks.Task) -> dict[str, Any]:
-    params = task.default_params()
+def describe_task(task: tasks.Task, params=None) -> dict[str, Any]:
+    params = task.default_params() if params is None else params
     return {
         "name": task.name,
         "num_poles": task.num_poles,
@@ -61,7 +61,9 @@ def describe_task(task: tasks.Task) -> dict[str, Any]:
     }
 
 
-def to_dict(network, weights, task: tasks.Task, extra: dict | None = None) -> dict[str, Any]:
+def to_dict(
+    network, weights, task: tasks.Task, extra: dict | None = None, params=None
+) -> dict[str, Any]:
     w = np.asarray(weights, np.float64)
     mats = {k: np.asarray(v, np.float64).tolist() for k, v in network.matrices(w).items()}
     net = {
@@ -80,7 +82,7 @@ def to_dict(network, weights, task: tasks.Task, extra: dict | None = None) -> di
     return {
         "format": FORMAT,
         "version": VERSION,
-        "task": describe_task(task),
+        "task": describe_task(task, params),
         "force": {
             "rule": "F = 2 * force_mag * (y - 0.5); then if 0 <= F < min_force: F = min_force; "
             "if -min_force < F < 0: F = -min_force",
@@ -92,8 +94,28 @@ def to_dict(network, weights, task: tasks.Task, extra: dict | None = None) -> di
     }
 
 
-def save(path, network, weights, task, extra=None) -> None:
-    write_json_atomic(path, to_dict(network, weights, task, extra))
+def save(path, network, weights, task, extra=None, params=None) -> None:
+    write_json_atomic(path, to_dict(network, weights, task, extra, params))
+
+
+def load_physics(path):
+    """The physics constants a controller file records (``physics.cartpole.Params``)."""
+    from physics import cartpole
+
+    data = json.loads(Path(path).read_text())
+    try:
+        ph = data["task"]["physics"]
+        return cartpole.Params(
+            pole_masses=np.asarray(ph["pole_masses"], np.float64),
+            pole_half_lengths=np.asarray(ph["pole_half_lengths"], np.float64),
+            cart_mass=float(ph["cart_mass"]),
+            gravity=float(ph["gravity"]),
+            cart_friction=float(ph["cart_friction"]),
+            pole_friction=float(ph["pole_friction"]),
+            tau=float(ph["rk4_step_s"]),
+        )
+    except (KeyError, TypeError) as err:
+        raise ValueError(f"{path}: 'task.physics' is incomplete: missing {err}") from None
 
 
 def load(path) -> tuple[Any, np.ndarray, tasks.Task]:

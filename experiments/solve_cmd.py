@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 
 import numpy as np
 
-from experiments import controller, paper
+from experiments import controller, paper, runner
 from experiments.io import versions, write_json_atomic
 from physics import _validate
 
@@ -22,6 +21,7 @@ COUNTING = (
 def add_solve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", choices=("1a", "1b", "2a", "2b"), default="2b")
     p.add_argument("--fitness", choices=("standard", "damping"), default="standard")
+    p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
     p.add_argument("--seeds", type=int, default=50, help="independent runs (default 50)")
     p.add_argument("--seed", type=int, default=0, help="base seed; run i uses fold_in(seed, i)")
     p.add_argument("--max-evals", type=int, default=300_000, help="budget per run")
@@ -29,16 +29,60 @@ def add_solve_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--save-best", help="write the fastest run's solver as a controller file")
     p.add_argument("--network", choices=("one-unit", "hidden-output"), default="one-unit")
     p.add_argument("--subpop-size", type=int, help="m (default: 20 one pole, 30 two poles)")
+    p.add_argument("--population-size", type=int, help="evosax lambda (default 4 + 3 ln n)")
     p.add_argument("--loop", choices=("g07", "paper"), default="g07")
     p.add_argument("--stagnation", choices=("restart", "burst", "none"), default="restart")
     p.add_argument("--permutation", choices=("all", "eq1"), default="all")
-    p.add_argument("--mutation-rate", type=float, default=0.3)
-    p.add_argument("--cauchy-scale", type=float, default=0.3)
-    p.add_argument("--init-range", type=float, default=10.0)
-    p.add_argument("--burst-scale", type=float, default=0.05)
+    p.add_argument("--mutation-rate", type=float)
+    p.add_argument("--cauchy-scale", type=float)
+    p.add_argument("--init-range", type=float)
+    p.add_argument("--burst-scale", type=float)
     p.add_argument("--stagnation-gens", type=int, help="default: 10 (restart), 20 (burst)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="any traced setting: a hyperparameter (evosax ones too, e.g. std_init) or a physics "
+        "constant (e.g. short_pole_half_length=0.1)",
+    )
     p.add_argument("--damping-variant", choices=("state", "observation"), default="state")
     p.add_argument("--progress-every", type=int, default=20, help="generations per progress line")
+
+
+FLAG_SETTINGS = ("mutation_rate", "cauchy_scale", "init_range", "burst_scale", "stagnation_gens")
+
+
+def parse_assignment(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise ValueError(f"--set expects NAME=VALUE, got {text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise ValueError(f"--set {name}: {value!r} is not a number") from None
+    return name.strip(), number
+
+
+def cell_from_args(args) -> runner.Cell:
+    static = dict(
+        network=args.network,
+        subpop_size=args.subpop_size,
+        loop=args.loop,
+        stagnation=args.stagnation,
+        permutation=args.permutation,
+        population_size=args.population_size,
+    )
+    traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k) is not None}
+    traced.update(parse_assignment(a) for a in args.set)
+    return runner.Cell(
+        task=args.task,
+        fitness=args.fitness,
+        method=args.method,
+        static=static,
+        traced=traced,
+        damping_variant=args.damping_variant,
+    )
 
 
 def check_solve_arguments(args) -> None:
@@ -47,121 +91,152 @@ def check_solve_arguments(args) -> None:
     _validate.check_int("--progress-every", args.progress_every, minimum=1)
     if args.subpop_size is not None:
         _validate.check_int("--subpop-size", args.subpop_size, minimum=4)
+    if args.population_size is not None:
+        _validate.check_int("--population-size", args.population_size, minimum=2)
     if args.stagnation_gens is not None:
         _validate.check_int("--stagnation-gens", args.stagnation_gens, minimum=1)
-    if not 0.0 <= args.mutation_rate <= 1.0:
+    if args.mutation_rate is not None and not 0.0 <= args.mutation_rate <= 1.0:
         raise ValueError(f"--mutation-rate must lie in [0, 1], got {args.mutation_rate}")
     for name in ("cauchy_scale", "init_range", "burst_scale"):
-        if not getattr(args, name) > 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            raise ValueError(f"--{name.replace('_', '-')} must be > 0, got {value}")
+    cell = cell_from_args(args)
+    strategy, _, task = runner.build(cell)
+    runner.hyperparameters(strategy, cell)
+    runner.physics_params(task, cell.traced)
     if args.fitness == "damping" and args.task != "2b":
         print(f"note: damping fitness was defined for task 2b; running it on {args.task}")
 
 
-def summarize(evals: np.ndarray, solved: np.ndarray) -> dict:
-    ok = evals[solved]
+summarize = runner.summarize
+
+
+def describe_config(
+    cell: runner.Cell, strategy, net, task, hp, seed, seeds, max_evals, params=None
+) -> dict:
+    """The results JSON's ``config``: everything needed to rerun the cell."""
+    fields = dict(vars(hp.inner), init_range=hp.init_range) if hasattr(hp, "inner") else vars(hp)
+    hp_leaves = {k: np.asarray(v).tolist() for k, v in fields.items()}
     return dict(
-        mean_evaluations=float(evals.mean()),
-        mean_evaluations_solved=float(ok.mean()) if ok.size else None,
-        median_evaluations=float(np.median(evals)),
-        sd_evaluations=float(evals.std(ddof=1)) if evals.size > 1 else 0.0,
-        max_evaluations=int(evals.max()),
-        solved_count=int(solved.sum()),
-        runs=int(evals.size),
-        success_rate=float(solved.mean()),
-        # Expected running time (COCO): all evaluations spent / successes.
-        ert=float(evals.sum() / solved.sum()) if solved.any() else None,
+        method=cell.method,
+        strategy=dataclasses.asdict(strategy.config)
+        if hasattr(strategy, "config")
+        else dict(algorithm=strategy.algorithm, population_size=strategy.population_size),
+        hparams=hp_leaves,
+        settings=dict(static=cell.static, traced=cell.traced),
+        network=dict(kind=net.kind, reading=cell.setting("network"), num_weights=net.num_weights),
+        task=controller.describe_task(task, params),
+        seed=seed,
+        seeds=seeds,
+        max_evaluations=max_evals,
+        damping_variant=cell.damping_variant,
+        evaluation_counting=COUNTING,
     )
 
 
-def run_solve(args) -> int:
-    import jax
-    import jax.numpy as jnp
-
-    from cosyne_jax import cosyne, networks, solve
-    from physics import tasks
-
-    task = tasks.make(args.task)
-    net = networks.for_task(task, args.network)
-    m = args.subpop_size or paper.SUBPOP_SIZE[args.task]
-    strat = cosyne.make(
-        net, m, loop=args.loop, stagnation=args.stagnation, permutation=args.permutation
-    )
-    hp = strat.default_params().replace(
-        mutation_rate=args.mutation_rate,
-        cauchy_scale=args.cauchy_scale,
-        init_range=args.init_range,
-        burst_scale=args.burst_scale,
-    )
-    if args.stagnation_gens is not None:
-        hp = hp.replace(stagnation=args.stagnation_gens)
-    keys = solve.seed_keys(args.seed, args.seeds)
-    print(
-        f"CoSyNE on task {task.name} ({args.fitness} fitness): {net.kind} network, "
-        f"{net.num_weights} weights, m = {m}, {strat.population_size} networks/generation, "
-        f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
-        flush=True,
-    )
-    t0 = time.perf_counter()
-    spec, carry, hps, params, budget = solve.prepare(
-        keys,
-        strat,
-        net,
-        task,
-        fitness=args.fitness,
-        max_evaluations=args.max_evals,
-        hparams=hp,
-        damping_variant=args.damping_variant,
-    )
-    limit = jnp.int32(0)
-    compiled = solve.run_jit.lower(spec, carry, hps, params, budget, limit).compile()
-    compile_s = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    while bool(jnp.any(~carry.done)):
-        limit = jnp.int32(int(carry.loop_count) + args.progress_every)
-        carry = compiled(carry, hps, params, budget, limit)
-        done = np.asarray(carry.done)
-        print(
-            f"  generation {int(carry.loop_count):5d}: {int(np.asarray(carry.solved).sum())}/"
-            f"{args.seeds} solved, {int(done.sum())} finished, {time.perf_counter() - t1:6.1f} s",
-            flush=True,
-        )
-    res = jax.device_get(solve.result(carry))
-    wall = time.perf_counter() - t1
+def cell_results(
+    cell, strategy, net, task, hp, res, seed, seeds, max_evals, wall, compile_s, params=None
+):
+    """The results JSON of one cell (design notes §3)."""
     evals = np.asarray(res.evaluations)
     solved = np.asarray(res.solved)
     stats = summarize(evals, solved)
-    ref = paper.cosyne_mean(task.name, args.fitness)
-    print_table(task.name, args.fitness, stats, ref, wall, compile_s)
-    out = dict(
+    return dict(
         task=task.name,
-        fitness=args.fitness,
-        method="cosyne",
-        config=dict(
-            strategy=dataclasses.asdict(strat.config),
-            hparams={k: float(np.asarray(v)) for k, v in hp.__dict__.items()},
-            network=dict(kind=net.kind, reading=args.network, num_weights=net.num_weights),
-            task=controller.describe_task(task),
-            seed=args.seed,
-            seeds=args.seeds,
-            max_evaluations=args.max_evals,
-            damping_variant=args.damping_variant,
-            evaluation_counting=COUNTING,
-        ),
+        fitness=cell.fitness,
+        row=cell.row,
+        method=cell.method,
+        config=describe_config(cell, strategy, net, task, hp, seed, seeds, max_evals, params),
         evaluations=evals.tolist(),
         solved=solved.tolist(),
         generations=np.asarray(res.generations).tolist(),
         resets=np.asarray(res.resets).tolist(),
+        best_fitness=np.asarray(res.best_fitness, np.float64).tolist(),
         **stats,
-        paper_mean_evaluations=ref,
+        paper_mean_evaluations=paper.mean(cell.method, task.name, cell.fitness),
         wall_s=wall,
         compile_s=compile_s,
         versions=versions(),
+    )
+
+
+def run_cell(
+    cell: runner.Cell, seeds: int, seed: int, max_evals: int, progress_every=20, log=print
+):
+    """Run one cell over ``seeds`` seeds; returns (results dict, SolveResult, net, task)."""
+    import jax
+
+    from cosyne_jax import solve
+
+    strategy, net, task = runner.build(cell)
+    hp = runner.hyperparameters(strategy, cell)
+    params = runner.physics_params(task, cell.traced)
+
+    def report(carry, elapsed):
+        done = np.asarray(carry.done)
+        log(
+            f"  generation {int(carry.loop_count):5d}: {int(np.asarray(carry.solved).sum())}/"
+            f"{seeds} solved, {int(done.sum())} finished, {elapsed:6.1f} s"
+        )
+
+    run = runner.execute(
+        solve.seed_keys(seed, seeds),
+        strategy,
+        net,
+        task,
+        fitness=cell.fitness,
+        max_evaluations=max_evals,
+        hparams=hp,
+        params=params,
+        damping_variant=cell.damping_variant,
+        chunk_generations=progress_every,
+        on_chunk=report,
+    )
+    res = jax.device_get(solve.result(run.carry))
+    out = cell_results(
+        cell,
+        strategy,
+        net,
+        task,
+        hp,
+        res,
+        seed,
+        seeds,
+        max_evals,
+        run.wall_s,
+        run.compile_s,
+        params,
+    )
+    return out, res, net, task
+
+
+def run_solve(args) -> int:
+    cell = cell_from_args(args)
+    strategy, net, task = runner.build(cell)
+    size = getattr(strategy, "population_size", None)
+    print(
+        f"{cell.method} on task {task.name} ({args.fitness} fitness): {net.kind} network, "
+        f"{net.num_weights} weights, {size} networks/generation, "
+        f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
+        flush=True,
+    )
+    out, res, net, task = run_cell(
+        cell,
+        args.seeds,
+        args.seed,
+        args.max_evals,
+        args.progress_every,
+        log=lambda line: print(line, flush=True),
+    )
+    print_table(
+        task.name, args.fitness, out, out["paper_mean_evaluations"], out["wall_s"], out["compile_s"]
     )
     if args.json:
         write_json_atomic(args.json, out)
         print(f"wrote {args.json}")
     if args.save_best:
+        evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
         if not solved.any():
             print("no run solved the task; --save-best writes the best network found")
         i = int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max))) if solved.any() else 0
@@ -171,6 +246,7 @@ def run_solve(args) -> int:
             res.best_weights[i],
             task,
             extra=dict(seed=args.seed, run=i, evaluations=int(evals[i]), solved=bool(solved[i])),
+            params=runner.physics_params(task, cell.traced),
         )
         print(f"wrote {args.save_best} (run {i}, {int(evals[i])} evaluations)")
     return 0
@@ -216,7 +292,7 @@ def run_replay(args) -> int:
 
     net, w, task = controller.load(args.controller)
     with jax.enable_x64(True):
-        params = task.default_params()
+        params = controller.load_physics(args.controller)
         wj = jnp.asarray(w, jnp.float64)[None]
         carry = jnp.broadcast_to(net.init_carry(jnp.float64), (1, *net.init_carry().shape))
         cfg = episode.EpisodeConfig(max_steps=args.steps)

@@ -94,3 +94,42 @@ def test_damping_fitness_solve_counts_whole_generations():
     assert bool(res.solved.all())
     np.testing.assert_array_equal(ev, 20 + 30 * (gens - 1))  # no partial generation counted
     assert np.all(np.asarray(res.best_fitness) <= 1.0)
+
+
+def test_per_seed_physics_equal_to_shared_when_equal(fused):
+    base = TASK.default_params()
+    stacked = jax.tree.map(lambda x: jnp.stack([jnp.asarray(x)] * 4), base)
+    res = solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000, params=stacked)
+    np.testing.assert_array_equal(np.asarray(res.evaluations), np.asarray(fused.evaluations))
+
+
+def test_per_seed_physics_change_only_their_seed(fused):
+    # Seed 1 gets a heavier cart; the other seeds' runs must not notice.
+    base = TASK.default_params()
+    masses = jnp.asarray([1.0, 3.0, 1.0, 1.0])
+    params = solve.per_seed_params(base.replace(cart_mass=masses), 4)
+    res = solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000, params=params)
+    ev, ref = np.asarray(res.evaluations), np.asarray(fused.evaluations)
+    np.testing.assert_array_equal(ev[[0, 2, 3]], ref[[0, 2, 3]])
+    assert ev[1] != ref[1]
+
+
+def test_inactive_seeds_do_not_run_or_disturb_the_others(fused):
+    active = jnp.asarray([True, False, True, False])
+    res = solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000, active=active)
+    ev = np.asarray(res.evaluations)
+    np.testing.assert_array_equal(ev[[1, 3]], [0, 0])
+    np.testing.assert_array_equal(ev[[0, 2]], np.asarray(fused.evaluations)[[0, 2]])
+
+
+def test_bad_per_seed_shapes_are_named():
+    hp = STRAT.default_params().replace(mutation_rate=jnp.full((3,), 0.3))
+    with pytest.raises(ValueError, match="hyperparameter leaf of shape"):
+        solve.prepare(KEYS, STRAT, NET, TASK, hparams=hp)
+    params = TASK.default_params().replace(
+        pole_masses=jnp.ones((3, 1)) * 0.1, pole_half_lengths=jnp.ones((3, 1)) * 0.5
+    )
+    with pytest.raises(ValueError, match="per-seed params need leading axis 4.*pole_masses"):
+        solve.prepare(KEYS, STRAT, NET, TASK, params=params)
+    with pytest.raises(ValueError, match="active must have shape"):
+        solve.prepare(KEYS, STRAT, NET, TASK, active=jnp.ones((3,), bool))

@@ -1,0 +1,189 @@
+"""Run any distribution-based evosax strategy through this engine's solve loop.
+
+The paper compares CoSyNE with other methods on the same benchmarks (Tables 1-4, Section 5.3); to
+compare like with like here, an evosax strategy (optional extra ``peers``) is wrapped in the same
+``init / ask / tell`` triple as ``cosyne_jax.cosyne.Cosyne``, so it runs on the same tasks,
+networks, evaluator and evaluation counting (``cosyne_jax.solve``).
+
+evosax minimises; this engine maximises, so the adapter hands evosax the negated fitness, with
+non-finite values (a NaN rollout, an unevaluated row) replaced by a large finite cost so that they
+rank last without poisoning the distribution update.
+
+Only distribution-based strategies (CMA-ES, SNES, xNES, OpenES, ...) are supported: evosax's
+population-based ones (GA, DE, PSO) need an evaluated initial population in ``init``, which the
+solve loop's ask-first protocol does not provide.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from physics import _validate
+
+Array = jax.Array
+# Cost given to evosax for non-finite fitness: finite, and worse than any real one.
+WORST_COST = 1e30
+
+
+def _evosax():
+    try:
+        from evosax import algorithms
+    except ImportError as err:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "evosax strategies need the optional extra 'peers': pip install 'cosyne-jax[peers]'"
+        ) from err
+    return algorithms
+
+
+def available() -> tuple[str, ...]:
+    """Names of the evosax strategies the adapter can run (distribution-based ones)."""
+    return tuple(sorted(_evosax().distribution_based_algorithms))
+
+
+def default_population_size(num_weights: int) -> int:
+    """CMA-ES's default lambda = 4 + floor(3 ln n) (Hansen), used for every strategy."""
+    return 4 + int(math.floor(3 * math.log(num_weights)))
+
+
+def _evosax_numpy():
+    # evosax relies on implicit rank promotion; allow it inside its calls even where the user's
+    # code (or this project's tests) runs with jax_numpy_rank_promotion="raise".
+    return jax.numpy_rank_promotion("allow")
+
+
+@functools.lru_cache(maxsize=64)
+def _algorithm(name: str, population_size: int, num_weights: int):
+    algorithms = _evosax()
+    return algorithms.distribution_based_algorithms[name](
+        population_size=population_size, solution=jnp.zeros((num_weights,))
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class EvosaxParams:
+    """Traced hyperparameters: evosax's own params, plus the initial mean's uniform range.
+
+    ``init_range`` = 0 starts every run from the zero vector; r > 0 draws the initial mean from
+    U[-r, r] per seed (a seeded analogue of CoSyNE's U[-10, 10] initial weights).
+    """
+
+    inner: Any
+    init_range: float | Array = 0.0
+
+    def replace(self, **changes) -> EvosaxParams:
+        return dataclasses.replace(self, **changes)
+
+
+jax.tree_util.register_dataclass(EvosaxParams, data_fields=["inner", "init_range"], meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class EvosaxState:
+    """evosax's state plus what the solve loop reads: the rows to evaluate and the best so far."""
+
+    inner: Any
+    evaluate: Array
+    best_weights: Array
+    best_fitness: Array
+    generation: Array
+
+
+jax.tree_util.register_dataclass(
+    EvosaxState,
+    data_fields=["inner", "evaluate", "best_weights", "best_fitness", "generation"],
+    meta_fields=[],
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvosaxStrategy:
+    """An evosax strategy as a maximising ``init / ask / tell`` triple (hashable, jit-static)."""
+
+    algorithm: str
+    num_weights: int
+    population_size: int
+
+    def __post_init__(self):
+        _validate.check_int("num_weights", self.num_weights, minimum=1)
+        _validate.check_int("population_size", self.population_size, minimum=2)
+        names = available()
+        if self.algorithm not in names:
+            raise ValueError(
+                f"unknown evosax strategy {self.algorithm!r}; distribution-based ones: "
+                + ", ".join(names)
+            )
+
+    @property
+    def name(self) -> str:
+        return f"evosax:{self.algorithm}"
+
+    @property
+    def _es(self):
+        return _algorithm(self.algorithm, self.population_size, self.num_weights)
+
+    def default_params(self, init_range: float = 0.0, **overrides) -> EvosaxParams:
+        """evosax's defaults, with ``overrides`` of its fields (e.g. ``std_init=2.0``)."""
+        inner = self._es.default_params
+        unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(inner)})
+        if unknown:
+            raise ValueError(f"{self.algorithm} has no hyperparameter(s) {', '.join(unknown)}")
+        _validate.check_nonnegative("init_range", init_range)
+        return EvosaxParams(inner=inner.replace(**overrides), init_range=init_range)
+
+    def init(self, key: Array, hparams: EvosaxParams) -> EvosaxState:
+        key_mean, key_init = jax.random.split(key)
+        n, p = self.num_weights, self.population_size
+        dtype = jnp.zeros(()).dtype
+        mean = jax.random.uniform(key_mean, (n,), dtype, -1.0, 1.0) * hparams.init_range
+        with _evosax_numpy():
+            inner = self._es.init(key_init, mean, hparams.inner)
+        return EvosaxState(
+            inner=inner,
+            evaluate=jnp.ones((p,), bool),
+            best_weights=mean,
+            best_fitness=jnp.array(-jnp.inf, jnp.float32),
+            generation=jnp.array(0, jnp.int32),
+        )
+
+    def ask(
+        self, key: Array, state: EvosaxState, hparams: EvosaxParams
+    ) -> tuple[Array, EvosaxState]:
+        with _evosax_numpy():
+            population, inner = self._es.ask(key, state.inner, hparams.inner)
+        return population, dataclasses.replace(state, inner=inner)
+
+    def tell(
+        self,
+        key: Array,
+        state: EvosaxState,
+        population: Array,
+        fitness: Array,
+        hparams: EvosaxParams,
+    ) -> EvosaxState:
+        fitness = jnp.asarray(fitness, jnp.float32)
+        fitness = jnp.where(jnp.isfinite(fitness), fitness, -jnp.inf)
+        cost = jnp.where(jnp.isfinite(fitness), -fitness, WORST_COST)
+        with _evosax_numpy():
+            inner, _ = self._es.tell(key, population, cost, state.inner, hparams.inner)
+        row = jnp.argmax(fitness)
+        better = fitness[row] > state.best_fitness
+        return EvosaxState(
+            inner=inner,
+            evaluate=state.evaluate,
+            best_weights=jnp.where(better, population[row], state.best_weights),
+            best_fitness=jnp.maximum(fitness[row], state.best_fitness),
+            generation=state.generation + 1,
+        )
+
+
+def make(network, algorithm: str, population_size: int | None = None) -> EvosaxStrategy:
+    """An evosax strategy evolving ``network``'s weights (default lambda: 4 + floor(3 ln n))."""
+    n = network.num_weights
+    size = default_population_size(n) if population_size is None else population_size
+    return EvosaxStrategy(algorithm, n, size)
