@@ -185,7 +185,42 @@ def physics_params(task, values: dict):
         arr = np.array(changes.get(field, getattr(params, field)), np.float64)
         arr[pole] = float(value)
         changes[field] = arr
-    return params.replace(**changes) if changes else params
+    if not changes:
+        return params
+    try:
+        return params.replace(**changes)
+    except ValueError as err:
+        given = ", ".join(f"{k}={v}" for k, v in values.items() if k in PHYSICS)
+        raise ValueError(f"physics setting(s) {given}: {err}") from None
+
+
+_COMPILED: dict = {}
+
+
+def _signature(x):
+    dtype = x.dtype if hasattr(x, "dtype") else np.result_type(x)
+    return np.shape(x), str(dtype), bool(getattr(x, "weak_type", False))
+
+
+def _signature(x):
+    dtype = x.dtype if hasattr(x, "dtype") else np.result_type(x)
+    return np.shape(x), str(dtype), bool(getattr(x, "weak_type", False))
+
+
+def _compiled(spec, carry, hps, params, budget):
+    """AOT-compiled ``run_jit`` for these shapes, compiled once per process (a sweep's batches of
+    one group share it)."""
+    import jax
+    import jax.numpy as jnp
+
+    from cosyne_jax import solve
+
+    args = (carry, hps, params, budget)
+    leaves, treedef = jax.tree.flatten(args)
+    key = (spec, treedef, tuple(_signature(x) for x in leaves))
+    if key not in _COMPILED:
+        _COMPILED[key] = solve.run_jit.lower(spec, *args, jnp.int32(0)).compile()
+    return _COMPILED[key]
 
 
 @dataclasses.dataclass
@@ -236,7 +271,7 @@ def execute(
         active=active,
     )
     carry = fresh if carry is None else carry
-    compiled = solve.run_jit.lower(spec, carry, hps, params, budget, jnp.int32(0)).compile()
+    compiled = _compiled(spec, carry, hps, params, budget)
     compile_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     while bool(jnp.any(~carry.done)):

@@ -1,0 +1,127 @@
+"""Figures for sweeps and reproduced tables (matplotlib, the optional extra ``plot``).
+
+Every function returns the path it wrote, or None (with the reason printed) where matplotlib is
+missing or the data has no sensible picture; a missing plot never fails a run.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib is not installed (pip install 'cosyne-jax[plot]'): no plot written")
+        return None
+    return plt
+
+
+def _save(fig, path) -> str:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    os.replace(tmp, path)
+    return str(path)
+
+
+def sweep_plot(grid: dict, rows: list[dict], path, title: str = "") -> str | None:
+    """Mean evaluations against one numeric axis (lines), or a heat map over two."""
+    numeric = [k for k, v in grid.items() if all(isinstance(x, (int, float)) for x in v)]
+    if len(grid) > 2 or len(numeric) != len(grid):
+        print("sweep plot: drawn for one or two numeric axes only")
+        return None
+    plt = _pyplot()
+    if plt is None:
+        return None
+    mean = np.array([r["mean_evaluations"] for r in rows], float)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    names = list(grid)
+    if len(names) == 1:
+        x = np.array(grid[names[0]], float)
+        med = np.array([r["median_evaluations"] for r in rows], float)
+        ax.plot(x, mean, "o-", label="mean")
+        ax.plot(x, med, "s--", label="median")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel("evaluations to solve")
+        ax.set_yscale("log")
+        ax.legend()
+    else:
+        a, b = names
+        grid_mean = mean.reshape(len(grid[a]), len(grid[b]))
+        im = ax.imshow(np.log10(grid_mean), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(len(grid[b])), [f"{v:g}" for v in grid[b]])
+        ax.set_yticks(range(len(grid[a])), [f"{v:g}" for v in grid[a]])
+        ax.set_xlabel(b)
+        ax.set_ylabel(a)
+        for (i, j), v in np.ndenumerate(grid_mean):
+            ax.text(
+                j,
+                i,
+                f"{v:,.0f}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                bbox=dict(facecolor="white", alpha=0.6, lw=0, pad=1),
+            )
+        fig.colorbar(im, ax=ax, label="log10 mean evaluations")
+    ax.set_title(title)
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def evaluations_plot(cells: list[dict], path, title: str = "") -> str | None:
+    """Per method: every run's evaluations (log scale), the mean and the paper's mean marked."""
+    plt = _pyplot()
+    if plt is None or not cells:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 1.2 + 0.6 * len(cells)))
+    rng = np.random.default_rng(0)  # vertical jitter only, for legibility
+    for i, cell in enumerate(cells):
+        ev = np.asarray(cell["evaluations"], float)
+        ok = np.asarray(cell["solved"], bool)
+        y = i + rng.uniform(-0.2, 0.2, ev.size)
+        ax.scatter(ev[ok], y[ok], s=10, alpha=0.6, color="C0")
+        ax.scatter(ev[~ok], y[~ok], s=14, marker="x", color="C3")
+        ax.plot([ev.mean()] * 2, [i - 0.35, i + 0.35], color="k", lw=2)
+        if cell.get("paper_mean_evaluations"):
+            ax.plot([cell["paper_mean_evaluations"]] * 2, [i - 0.35, i + 0.35], "--", color="C1")
+    ax.set_yticks(range(len(cells)), [c["method"] for c in cells])
+    ax.set_xscale("log")
+    ax.set_xlabel("evaluations (dots: runs, x: unsolved, black: mean, orange dashed: paper)")
+    ax.set_title(title)
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def progress_plot(cells: list[dict], path, title: str = "") -> str | None:
+    """Median best fitness across seeds against median evaluations, per method."""
+    plt = _pyplot()
+    if plt is None or not any(c.get("progress") for c in cells):
+        return None
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for cell in cells:
+        prog = cell.get("progress")
+        if not prog:
+            continue
+        ev = np.median(np.asarray(prog["evaluations"], float), axis=1)
+        fit = np.median(np.asarray(prog["best_fitness"], float), axis=1)
+        ax.plot(np.maximum(ev, 1), fit, label=cell["method"])
+    ax.set_xscale("log")
+    ax.set_xlabel("evaluations (median over runs)")
+    ax.set_ylabel("best fitness so far (median over runs)")
+    ax.set_title(title)
+    ax.legend()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

@@ -1,0 +1,117 @@
+"""``cosyne-jax sweep``: a grid of settings over seeds, as few compiled programs, resumable."""
+
+from __future__ import annotations
+
+import argparse
+
+from experiments import plots, runner, solve_cmd, sweep
+from physics import _validate
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--task", choices=("1a", "1b", "2a", "2b"), default="2b")
+    p.add_argument("--fitness", choices=("standard", "damping"), default="standard")
+    p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
+    p.add_argument(
+        "--grid",
+        nargs="+",
+        required=True,
+        metavar="NAME=VALUES",
+        help="axes: name=v1,v2,... or name=start:stop:count (e.g. mutation_rate=0.1,0.2 "
+        "short_pole_half_length=0.05:0.5:10 subpop_size=20,30)",
+    )
+    p.add_argument("--seeds", type=int, default=20, help="runs per configuration (default 20)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-evals", type=int, default=100_000, help="budget per run")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--resume", action="store_true", help="finish a stopped sweep in --out")
+    p.add_argument("--batch-runs", type=int, default=1024, help="runs per compiled call")
+    p.add_argument("--checkpoint-every", type=int, default=20, help="generations per checkpoint")
+    p.add_argument("--network", choices=("one-unit", "hidden-output"), default="one-unit")
+    p.add_argument("--subpop-size", type=int)
+    p.add_argument("--population-size", type=int)
+    p.add_argument("--loop", choices=("g07", "paper"), default="g07")
+    p.add_argument("--stagnation", choices=("restart", "burst", "none"), default="restart")
+    p.add_argument("--permutation", choices=("all", "eq1"), default="all")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--damping-variant", choices=("state", "observation"), default="state")
+
+
+def _base(args) -> runner.Cell:
+    static = dict(
+        network=args.network,
+        subpop_size=args.subpop_size,
+        loop=args.loop,
+        stagnation=args.stagnation,
+        permutation=args.permutation,
+        population_size=args.population_size,
+    )
+    traced = dict(solve_cmd.parse_assignment(a) for a in args.set)
+    return runner.Cell(
+        task=args.task,
+        fitness=args.fitness,
+        method=args.method,
+        static=static,
+        traced=traced,
+        damping_variant=args.damping_variant,
+    )
+
+
+def check(args) -> None:
+    _validate.check_int("--seeds", args.seeds, minimum=1)
+    _validate.check_int("--max-evals", args.max_evals, minimum=1, maximum=2**31 - 2)
+    _validate.check_int("--batch-runs", args.batch_runs, minimum=1)
+    _validate.check_int("--checkpoint-every", args.checkpoint_every, minimum=1)
+    grid = sweep.parse_grid(args.grid)
+    sweep.plan(_base(args), grid, args.seeds, args.batch_runs)
+
+
+def run(args) -> int:
+    base = _base(args)
+    grid = sweep.parse_grid(args.grid)
+    plan = sweep.plan(base, grid, args.seeds, args.batch_runs)
+    print(
+        f"sweep of {len(plan.configs)} configurations x {args.seeds} seeds on task {base.row} "
+        f"({base.method}), {len(plan.batches)} batch(es), into {args.out}",
+        flush=True,
+    )
+    rows = sweep.run(
+        base,
+        grid,
+        seeds=args.seeds,
+        seed=args.seed,
+        max_evaluations=args.max_evals,
+        out=args.out,
+        resume=args.resume,
+        batch_runs=args.batch_runs,
+        checkpoint_every=args.checkpoint_every,
+        log=lambda line: print("  " + line, flush=True),
+    )
+    print()
+    print_rows(grid, rows)
+    png = plots.sweep_plot(grid, rows, f"{args.out}/sweep.png", title=f"task {base.row}")
+    print(f"\nwrote {args.out}/results.json, results.csv" + (f", {png}" if png else ""))
+    return 0
+
+
+def print_rows(grid: dict, rows: list[dict]) -> None:
+    head = [*grid, "mean", "median", "sd", "solved", "ERT"]
+    table = [head]
+    for r in rows:
+        ert = f"{r['ert']:,.0f}" if r["ert"] is not None else "-"
+        table.append(
+            [
+                f"{r['config'][k]:g}" if isinstance(r["config"][k], float) else str(r["config"][k])
+                for k in grid
+            ]
+            + [
+                f"{r['mean_evaluations']:,.0f}",
+                f"{r['median_evaluations']:,.0f}",
+                f"{r['sd_evaluations']:,.0f}",
+                f"{r['solved_count']}/{r['runs']}",
+                ert,
+            ]
+        )
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    for row in table:
+        print("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)))

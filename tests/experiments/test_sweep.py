@@ -1,0 +1,139 @@
+"""Sweeps: grid parsing and validation, equality with solve, and resuming after SIGKILL."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cosyne_jax import solve
+from experiments import runner, sweep
+
+BASE = runner.Cell(task="1a")
+
+
+def test_parse_grid_lists_and_ranges():
+    grid = sweep.parse_grid(["mutation_rate=0.1,0.3", "short_pole_half_length=0.05:0.5:4"])
+    assert grid["mutation_rate"] == [0.1, 0.3]
+    np.testing.assert_allclose(grid["short_pole_half_length"], [0.05, 0.2, 0.35, 0.5])
+    assert sweep.parse_grid(["subpop_size=10,20"])["subpop_size"] == [10, 20]
+    assert sweep.parse_grid(["network=one-unit,hidden-output"])["network"][1] == "hidden-output"
+
+
+@pytest.mark.parametrize(
+    "items, message",
+    [
+        ([], "the grid is empty"),
+        (["mutation_rate"], "name=v1,v2"),
+        (["mutation_rate="], "name=v1,v2"),
+        (["mutation_rate=0.1,abc"], "'abc' is not a number"),
+        (["mutation_rate=0:1"], "start:stop:count"),
+        (["mutation_rate=0:1:0"], "count must be >= 1"),
+        (["mutation_rate=0.1", "mutation_rate=0.2"], "given twice"),
+        (["mutation_rate=0.1,0.1"], "repeated values"),
+        (["subpop_size=10.5"], "must be integers"),
+        (["loop=fast"], "'fast' is not one of g07, paper"),
+    ],
+)
+def test_malformed_grids_are_named(items, message):
+    with pytest.raises(ValueError, match=message):
+        sweep.parse_grid(items)
+
+
+def test_plan_validates_before_tracing_and_groups_static_settings():
+    with pytest.raises(ValueError, match="unknown grid parameter 'mutation'"):
+        sweep.plan(BASE, {"mutation": [0.1]}, 4, 64)
+    with pytest.raises(ValueError, match=r"mutation_rate must lie in \[0, 1\]"):
+        sweep.plan(BASE, {"mutation_rate": [0.5, 1.5]}, 4, 64)
+    with pytest.raises(ValueError, match="short_pole_half_length needs a two-pole task"):
+        sweep.plan(BASE, {"short_pole_half_length": [0.1]}, 4, 64)
+    with pytest.raises(
+        ValueError, match="short_pole_half_length=0.0: pole_half_lengths must be finite and > 0"
+    ):
+        sweep.plan(runner.Cell(task="2a"), {"short_pole_half_length": [0.0]}, 4, 64)
+    plan = sweep.plan(BASE, {"subpop_size": [8, 12], "mutation_rate": [0.1, 0.2, 0.3]}, 4, 8)
+    # 2 configs (8 runs) per batch at most; each group of 3 is split 2 + 1, never mixed.
+    assert [len(b) for b in plan.batches] == [2, 1, 2, 1]
+    for b in plan.batches:
+        assert len({plan.configs[i]["subpop_size"] for i in b}) == 1
+
+
+def test_rows_equal_solve_with_the_same_seeds(tmp_path):
+    rows = sweep.run(
+        BASE, {"mutation_rate": [0.2, 0.4]}, seeds=3, out=tmp_path, max_evaluations=3000, log=str
+    )
+    strat, net, task = runner.build(BASE)
+    for row in rows:
+        hp = strat.default_params().replace(mutation_rate=row["config"]["mutation_rate"])
+        alone = solve.solve(
+            solve.seed_keys(0, 3), strat, net, task, hparams=hp, max_evaluations=3000
+        )
+        assert row["evaluations"] == np.asarray(alone.evaluations).tolist()
+    assert (tmp_path / "results.csv").read_text().startswith("mutation_rate,mean_evaluations")
+    assert not (tmp_path / "checkpoint.npz").exists()
+
+
+def test_existing_folder_and_foreign_resume_are_refused(tmp_path):
+    sweep.run(BASE, {"mutation_rate": [0.3]}, seeds=2, out=tmp_path, max_evaluations=500, log=str)
+    before = (tmp_path / "results.json").read_bytes()
+    with pytest.raises(ValueError, match="already holds a sweep"):
+        sweep.run(BASE, {"mutation_rate": [0.3]}, seeds=2, out=tmp_path, log=str)
+    with pytest.raises(ValueError, match="made by a different sweep"):
+        sweep.run(BASE, {"mutation_rate": [0.2]}, seeds=2, out=tmp_path, resume=True, log=str)
+    assert (tmp_path / "results.json").read_bytes() == before
+
+
+def test_carry_checkpoint_round_trip(tmp_path):
+    strat, net, task = runner.build(BASE)
+    _, carry, *_ = solve.prepare(solve.seed_keys(5, 3), strat, net, task)
+    sweep.save_carry(tmp_path / "c.npz", 2, carry)
+    assert sweep.load_carry(tmp_path / "c.npz", 1, carry) is None  # another batch's
+    back = sweep.load_carry(tmp_path / "c.npz", 2, carry)
+    import jax
+
+    for a, b in zip(jax.tree.leaves(carry), jax.tree.leaves(back), strict=True):
+        if jax.numpy.issubdtype(a.dtype, jax.dtypes.prng_key):
+            a, b = jax.random.key_data(a), jax.random.key_data(b)
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def _cli(out, *extra):
+    grid = ["--grid", "mutation_rate=0.2,0.3,0.4"]
+    args = ["--task", "1b", "--seeds", "3", "--max-evals", "3000", "--batch-runs", "6"]
+    return [
+        sys.executable,
+        "-m",
+        "experiments.cli",
+        "sweep",
+        *grid,
+        *args,
+        "--checkpoint-every",
+        "1",
+        "--out",
+        str(out),
+        *extra,
+    ]
+
+
+def test_sigkill_mid_batch_then_resume_gives_the_uninterrupted_results(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    proc = subprocess.Popen(_cli(cut), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while not (cut / "checkpoint.npz").exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (cut / "results.json").exists(), "the sweep finished before it could be killed"
+    assert (cut / "checkpoint.npz").exists()
+    done = subprocess.run(_cli(cut, "--resume"), env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "resuming at generation" in done.stdout
+    subprocess.run(_cli(whole), env=env, check=True, capture_output=True)
+    a = json.loads((whole / "results.json").read_text())["rows"]
+    b = json.loads((cut / "results.json").read_text())["rows"]
+    assert a == b
