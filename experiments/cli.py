@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from experiments import solve_cmd, sweep_cmd
+from experiments import reproduce, solve_cmd, sweep_cmd
 from physics import _validate
 
 
@@ -66,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replay", help="replay a controller file in float64")
     solve_cmd.add_replay_arguments(r)
     r.set_defaults(func=solve_cmd.run_replay, check=solve_cmd.check_replay_arguments)
+    rp = sub.add_parser("reproduce", help="the paper's Tables 1-4: every row x method, a report")
+    reproduce.add_arguments(rp)
+    rp.set_defaults(func=reproduce.run, check=reproduce.check)
     w = sub.add_parser("sweep", help="a grid of settings over seeds, resumable")
     sweep_cmd.add_arguments(w)
     w.set_defaults(func=sweep_cmd.run, check=sweep_cmd.check)

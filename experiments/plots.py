@@ -97,6 +97,9 @@ def evaluations_plot(cells: list[dict], path, title: str = "") -> str | None:
             ax.plot([cell["paper_mean_evaluations"]] * 2, [i - 0.35, i + 0.35], "--", color="C1")
     ax.set_yticks(range(len(cells)), [c["method"] for c in cells])
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("evaluations (dots: runs, x: unsolved, black: mean, orange dashed: paper)")
     ax.set_title(title)
     out = _save(fig, path)
@@ -105,21 +108,33 @@ def evaluations_plot(cells: list[dict], path, title: str = "") -> str | None:
 
 
 def progress_plot(cells: list[dict], path, title: str = "") -> str | None:
-    """Median best fitness across seeds against median evaluations, per method."""
+    """Best fitness so far against evaluations spent: median and quartiles over runs, per method.
+
+    Each run's curve is a step function of its own evaluation count; the statistics are taken
+    across runs at common evaluation counts, so finished runs keep their final fitness.
+    """
     plt = _pyplot()
-    if plt is None or not any(c.get("progress") for c in cells):
+    if plt is None or not any(c.get("progress", {}).get("evaluations") for c in cells):
         return None
     fig, ax = plt.subplots(figsize=(6, 4))
-    for cell in cells:
-        prog = cell.get("progress")
-        if not prog:
+    for k, cell in enumerate(cells):
+        prog = cell.get("progress") or {}
+        if not prog.get("evaluations"):
             continue
-        ev = np.median(np.asarray(prog["evaluations"], float), axis=1)
-        fit = np.median(np.asarray(prog["best_fitness"], float), axis=1)
-        ax.plot(np.maximum(ev, 1), fit, label=cell["method"])
+        ev = np.asarray(prog["evaluations"], float)  # (chunks, runs), nondecreasing per run
+        fit = np.maximum.accumulate(np.asarray(prog["best_fitness"], float), axis=0)
+        grid = np.geomspace(max(ev.min(), 1.0), max(ev.max(), 2.0), 200)
+        at = np.stack(
+            [np.searchsorted(ev[:, r], grid, side="right") - 1 for r in range(ev.shape[1])]
+        )
+        vals = np.where(at >= 0, np.take_along_axis(fit.T, np.maximum(at, 0), axis=1), np.nan)
+        q25, q50, q75 = np.nanpercentile(vals, [25, 50, 75], axis=0)
+        ax.plot(grid, q50, color=f"C{k}", label=cell["method"])
+        ax.fill_between(grid, q25, q75, color=f"C{k}", alpha=0.2)
     ax.set_xscale("log")
-    ax.set_xlabel("evaluations (median over runs)")
-    ax.set_ylabel("best fitness so far (median over runs)")
+    ax.set_yscale("log")
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("best fitness so far (median, quartiles)")
     ax.set_title(title)
     ax.legend()
     out = _save(fig, path)

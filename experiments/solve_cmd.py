@@ -173,8 +173,14 @@ def run_cell(
     hp = runner.hyperparameters(strategy, cell)
     params = runner.physics_params(task, cell.traced)
 
+    curve = dict(generation=[], evaluations=[], best_fitness=[])
+
     def report(carry, elapsed):
         done = np.asarray(carry.done)
+        curve["generation"].append(int(carry.loop_count))
+        curve["evaluations"].append(np.asarray(carry.evaluations).tolist())
+        best = np.asarray(carry.states.best_fitness, np.float64)
+        curve["best_fitness"].append(np.where(np.isfinite(best), best, 0.0).tolist())
         log(
             f"  generation {int(carry.loop_count):5d}: {int(np.asarray(carry.solved).sum())}/"
             f"{seeds} solved, {int(done.sum())} finished, {elapsed:6.1f} s"
@@ -208,6 +214,8 @@ def run_cell(
         run.compile_s,
         params,
     )
+    # Best fitness so far and evaluations per run after every chunk of generations (per seed).
+    out["progress"] = curve
     return out, res, net, task
 
 
