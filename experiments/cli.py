@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from experiments import reproduce, solve_cmd, sweep_cmd
+from experiments import animate, reproduce, solve_cmd, sweep_cmd
 from physics import _validate
 
 
@@ -66,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replay", help="replay a controller file in float64")
     solve_cmd.add_replay_arguments(r)
     r.set_defaults(func=solve_cmd.run_replay, check=solve_cmd.check_replay_arguments)
+    a = sub.add_parser("animate", help="a controller file as a GIF and a trajectory plot")
+    animate.add_arguments(a)
+    a.set_defaults(func=animate.run, check=animate.check)
     rp = sub.add_parser("reproduce", help="the paper's Tables 1-4: every row x method, a report")
     reproduce.add_arguments(rp)
     rp.set_defaults(func=reproduce.run, check=reproduce.check)
