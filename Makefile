@@ -20,8 +20,9 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/cosyne-jax demo
 
+# The notebooks run too (nbmake), shrunk by COSYNE_JAX_SMALL=1 to a few seeds each.
 test: $(STAMP)
-	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q
+	COSYNE_JAX_SMALL=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q --nbmake tests notebooks
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
