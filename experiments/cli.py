@@ -98,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.check is not None:
             args.check(args)
+        from experiments import runner
+
+        runner.enable_compilation_cache()
         return int(args.func(args) or 0)
     except (UsageError, ValueError, TypeError) as err:
         print(f"cosyne-jax {args.command}: error: {err}", file=sys.stderr)

@@ -10,6 +10,7 @@ distribution of evaluations across runs, and best fitness against evaluations.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import re
 import time
@@ -118,37 +119,46 @@ def run(args) -> int:
     print(f"reproducing {len(todo)} cell(s), {args.seeds} seeds each, into {out}", flush=True)
     results = []
     t_all = time.perf_counter()
-    for k, cell in enumerate(todo, 1):
-        path = cell_file(out, cell)
-        head = f"[{k}/{len(todo)}] {cell.row} {cell.method}"
-        if args.resume and path.exists():
-            saved = json.loads(path.read_text())
-            if not _matches(saved, cell, args):
-                raise ValueError(
-                    f"--resume: {path} was made with other seeds, budget or settings; "
-                    "nothing was changed"
-                )
-            print(f"{head}: done earlier, skipped", flush=True)
-            results.append(saved)
-            continue
-        last = [0.0]
+    pending = [c for c in todo if not (args.resume and cell_file(out, c).exists())]
+    # Compile the cells' programs on a second thread, in order, while the first ones run: XLA's
+    # compiler and the simulation then use both cores.
+    ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    for c in pending[1:]:
+        ahead.submit(solve_cmd.precompile, c, args.seeds, args.seed, args.max_evals)
+    try:
+        for k, cell in enumerate(todo, 1):
+            path = cell_file(out, cell)
+            head = f"[{k}/{len(todo)}] {cell.row} {cell.method}"
+            if args.resume and path.exists():
+                saved = json.loads(path.read_text())
+                if not _matches(saved, cell, args):
+                    raise ValueError(
+                        f"--resume: {path} was made with other seeds, budget or settings; "
+                        "nothing was changed"
+                    )
+                print(f"{head}: done earlier, skipped", flush=True)
+                results.append(saved)
+                continue
+            last = [0.0]
 
-        def log(line, head=head, last=last):
-            now = time.perf_counter()
-            if now - last[0] > 2.0:
-                last[0] = now
-                print(f"{head}: {line.strip()}", flush=True)
+            def log(line, head=head, last=last):
+                now = time.perf_counter()
+                if now - last[0] > 2.0:
+                    last[0] = now
+                    print(f"{head}: {line.strip()}", flush=True)
 
-        res, *_ = solve_cmd.run_cell(cell, args.seeds, args.seed, args.max_evals, 5, log=log)
-        write_json_atomic(path, res)
-        results.append(res)
-        ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
-        print(
-            f"{head}: mean {res['mean_evaluations']:,.0f}, median "
-            f"{res['median_evaluations']:,.0f}, solved {res['solved_count']}/{res['runs']}, "
-            f"ERT {ert} (wall {res['wall_s']:.1f} s, compile {res['compile_s']:.1f} s)",
-            flush=True,
-        )
+            res, *_ = solve_cmd.run_cell(cell, args.seeds, args.seed, args.max_evals, 5, log=log)
+            write_json_atomic(path, res)
+            results.append(res)
+            ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
+            print(
+                f"{head}: mean {res['mean_evaluations']:,.0f}, median "
+                f"{res['median_evaluations']:,.0f}, solved {res['solved_count']}/{res['runs']}, "
+                f"ERT {ert} (wall {res['wall_s']:.1f} s, compile {res['compile_s']:.1f} s)",
+                flush=True,
+            )
+    finally:
+        ahead.shutdown(wait=False, cancel_futures=True)
     total = time.perf_counter() - t_all
     figures = {}
     for row in dict.fromkeys(c.row for c in todo):

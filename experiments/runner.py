@@ -10,7 +10,9 @@ them runs as one compiled program with a leading seed axis).
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -195,11 +197,7 @@ def physics_params(task, values: dict):
 
 
 _COMPILED: dict = {}
-
-
-def _signature(x):
-    dtype = x.dtype if hasattr(x, "dtype") else np.result_type(x)
-    return np.shape(x), str(dtype), bool(getattr(x, "weak_type", False))
+_LOCK = threading.Lock()
 
 
 def _signature(x):
@@ -208,8 +206,12 @@ def _signature(x):
 
 
 def _compiled(spec, carry, hps, params, budget):
-    """AOT-compiled ``run_jit`` for these shapes, compiled once per process (a sweep's batches of
-    one group share it)."""
+    """(executable, compile seconds) of ``run_jit`` for these shapes, compiled once per process.
+
+    A sweep's batches of one group share it, and ``reproduce`` compiles the next cells on a
+    second thread while the current one runs; a caller that asks for an executable another
+    thread is compiling waits for it instead of compiling it twice.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -218,9 +220,22 @@ def _compiled(spec, carry, hps, params, budget):
     args = (carry, hps, params, budget)
     leaves, treedef = jax.tree.flatten(args)
     key = (spec, treedef, tuple(_signature(x) for x in leaves))
-    if key not in _COMPILED:
-        _COMPILED[key] = solve.run_jit.lower(spec, *args, jnp.int32(0)).compile()
-    return _COMPILED[key]
+    with _LOCK:
+        future = _COMPILED.get(key)
+        owner = future is None
+        if owner:
+            future = _COMPILED[key] = concurrent.futures.Future()
+    if owner:
+        t0 = time.perf_counter()
+        try:
+            exe = solve.run_jit.lower(spec, *args, jnp.int32(0)).compile()
+        except BaseException as err:
+            with _LOCK:
+                del _COMPILED[key]
+            future.set_exception(err)
+            raise
+        future.set_result((exe, time.perf_counter() - t0))
+    return future.result()
 
 
 @dataclasses.dataclass
@@ -247,17 +262,19 @@ def execute(
     carry=None,
     chunk_generations: int = 20,
     on_chunk: Callable[[Any, float], None] | None = None,
+    compile_only: bool = False,
 ) -> Run:
     """Compile once (ahead of time, timed apart) and run in chunks of K generations.
 
     ``carry`` resumes a stopped run (a checkpoint of the same spec); ``on_chunk(carry, elapsed)``
-    is called after each chunk, for progress lines and checkpoints.
+    is called after each chunk, for progress lines and checkpoints. ``compile_only`` compiles and
+    returns without running (to compile ahead on another thread). ``compile_s`` is the XLA
+    compile time of the program, whichever thread compiled it.
     """
     import jax.numpy as jnp
 
     from cosyne_jax import solve
 
-    t0 = time.perf_counter()
     spec, fresh, hps, params, budget = solve.prepare(
         keys,
         strategy,
@@ -271,8 +288,9 @@ def execute(
         active=active,
     )
     carry = fresh if carry is None else carry
-    compiled = _compiled(spec, carry, hps, params, budget)
-    compile_s = time.perf_counter() - t0
+    compiled, compile_s = _compiled(spec, carry, hps, params, budget)
+    if compile_only:
+        return Run(carry, compile_s, 0.0)
     t1 = time.perf_counter()
     while bool(jnp.any(~carry.done)):
         limit = jnp.int32(min(int(carry.loop_count) + chunk_generations, solve.GEN_LIMIT))
@@ -297,3 +315,25 @@ def summarize(evals, solved) -> dict:
         success_rate=float(solved.mean()),
         ert=float(evals.sum() / solved.sum()) if solved.any() else None,
     )
+
+
+def enable_compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache for the command line; returns its folder.
+
+    ``COSYNE_JAX_CACHE`` names the folder (default ``~/.cache/cosyne-jax/xla``); ``off`` disables
+    it. A ``JAX_COMPILATION_CACHE_DIR`` the user set is left alone. A second run of the same
+    cells then loads its programs instead of compiling them.
+    """
+    import os
+
+    import jax
+
+    choice = os.environ.get("COSYNE_JAX_CACHE", "")
+    if choice.lower() == "off":
+        return None
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return os.environ["JAX_COMPILATION_CACHE_DIR"]
+    folder = os.path.expanduser(choice or "~/.cache/cosyne-jax/xla")
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return folder

@@ -161,6 +161,37 @@ def cell_results(
     )
 
 
+def _cell_inputs(cell: runner.Cell):
+    strategy, net, task = runner.build(cell)
+    return (
+        strategy,
+        net,
+        task,
+        runner.hyperparameters(strategy, cell),
+        runner.physics_params(task, cell.traced),
+    )
+
+
+def precompile(cell: runner.Cell, seeds: int, seed: int, max_evals: int) -> float:
+    """Compile a cell's program without running it (reproduce does this one cell ahead)."""
+    from cosyne_jax import solve
+
+    strategy, net, task, hp, params = _cell_inputs(cell)
+    run = runner.execute(
+        solve.seed_keys(seed, seeds),
+        strategy,
+        net,
+        task,
+        fitness=cell.fitness,
+        max_evaluations=max_evals,
+        hparams=hp,
+        params=params,
+        damping_variant=cell.damping_variant,
+        compile_only=True,
+    )
+    return run.compile_s
+
+
 def run_cell(
     cell: runner.Cell, seeds: int, seed: int, max_evals: int, progress_every=20, log=print
 ):
@@ -169,9 +200,7 @@ def run_cell(
 
     from cosyne_jax import solve
 
-    strategy, net, task = runner.build(cell)
-    hp = runner.hyperparameters(strategy, cell)
-    params = runner.physics_params(task, cell.traced)
+    strategy, net, task, hp, params = _cell_inputs(cell)
 
     curve = dict(generation=[], evaluations=[], best_fitness=[])
 

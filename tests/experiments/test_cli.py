@@ -59,3 +59,16 @@ def test_bad_controller_files(tmp_path, capsys):
         path.write_text(json.dumps(data))
         assert cli.main(["replay", str(path)]) == 2
         assert name in capsys.readouterr().err
+
+
+def test_persistent_compilation_cache_is_used(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, COSYNE_JAX_CACHE=str(tmp_path / "xla"), JAX_PLATFORMS="cpu")
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    cmd = [sys.executable, "-m", "experiments.cli", "solve", "--task", "1a", "--seeds", "2"]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert any((tmp_path / "xla").iterdir())
