@@ -47,6 +47,8 @@ class EpisodeConfig:
       min_bucket: the smallest compacted batch size.
       bucket_factor: ratio between successive compacted batch sizes (a power of two >= 2).
       compact: gather live lanes into smaller batches after each chunk (off: plain early exit).
+      unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
+        multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """
 
     max_steps: int = SOLVE_STEPS
@@ -55,6 +57,7 @@ class EpisodeConfig:
     min_bucket: int = 1
     bucket_factor: int = 4
     compact: bool = True
+    unroll: int = 1
 
     def __post_init__(self):
         _validate.check_int("max_steps", self.max_steps, minimum=1)
@@ -62,6 +65,9 @@ class EpisodeConfig:
         _validate.check_int("min_bucket", self.min_bucket, minimum=1)
         _validate.check_int("bucket_factor", self.bucket_factor, minimum=2)
         _validate.check_choice("jiggle", self.jiggle, JIGGLE_MODES)
+        _validate.check_int("unroll", self.unroll, minimum=1)
+        if self.chunk % self.unroll:
+            raise ValueError(f"chunk ({self.chunk}) must be a multiple of unroll ({self.unroll})")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,7 +142,7 @@ def _chunk(policy, task, config, shared_params, lanes):
 
     def one(lane):
         step = lambda ln, x: _lane_step(policy, task, config, shared_params, ln, x)
-        return jax.lax.scan(step, lane, None, length=config.chunk)[0]
+        return jax.lax.scan(step, lane, None, length=config.chunk, unroll=config.unroll)[0]
 
     return jax.vmap(one)(lanes)
 

@@ -48,14 +48,16 @@ def masked_scan_reference(policy, weights, carry, task, params, steps):
     return jax.jit(jax.vmap(lane))(weights, carry)
 
 
-@pytest.mark.parametrize("compact", [True, False])
-def test_early_exit_matches_full_masked_scan(compact):
+@pytest.mark.parametrize("compact, unroll", [(True, 1), (False, 1), (True, 4)])
+def test_early_exit_matches_full_masked_scan(compact, unroll):
     task = tasks.make("2a")
     params = task.default_params()
     w = jax.random.uniform(jax.random.key(1), (64, 7), minval=-3, maxval=3)
     w = w.at[5].set(lqr_weights(task))
     carry = jnp.zeros((64, 0))
-    cfg = episode.EpisodeConfig(max_steps=700, chunk=32, compact=compact, min_bucket=2)
+    cfg = episode.EpisodeConfig(
+        max_steps=700, chunk=32, compact=compact, min_bucket=2, unroll=unroll
+    )
     stats = jax.jit(lambda w: episode.run(linear, w, carry, task, params, cfg))(w)
     t, failed = masked_scan_reference(linear, w, carry, task, params, 700)
     np.testing.assert_array_equal(stats.balanced, t)
@@ -181,6 +183,8 @@ def test_trajectory_agrees_with_run(x64):
         (dict(chunk=0), "chunk"),
         (dict(jiggle="x"), "unknown jiggle"),
         (dict(max_steps=1.5), "max_steps must be an integer"),
+        (dict(unroll=0), "unroll"),
+        (dict(chunk=64, unroll=5), "chunk \\(64\\) must be a multiple of unroll \\(5\\)"),
     ],
 )
 def test_bad_config(kwargs, match):
