@@ -18,26 +18,19 @@ COUNTING = (
 )
 
 
-def add_solve_arguments(p: argparse.ArgumentParser) -> None:
+def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> None:
+    """The arguments every job that runs cells shares (solve, sweep)."""
     p.add_argument("--task", choices=("1a", "1b", "2a", "2b"), default="2b")
     p.add_argument("--fitness", choices=("standard", "damping"), default="standard")
     p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
-    p.add_argument("--seeds", type=int, default=50, help="independent runs (default 50)")
+    p.add_argument("--seeds", type=int, default=default_seeds, help="independent runs")
     p.add_argument("--seed", type=int, default=0, help="base seed; run i uses fold_in(seed, i)")
-    p.add_argument("--max-evals", type=int, default=300_000, help="budget per run")
-    p.add_argument("--json", help="write the results JSON here")
-    p.add_argument("--save-best", help="write the fastest run's solver as a controller file")
     p.add_argument("--network", choices=("one-unit", "hidden-output"), default="one-unit")
     p.add_argument("--subpop-size", type=int, help="m (default: 20 one pole, 30 two poles)")
     p.add_argument("--population-size", type=int, help="evosax lambda (default 4 + 3 ln n)")
     p.add_argument("--loop", choices=("g07", "paper"), default="g07")
     p.add_argument("--stagnation", choices=("restart", "burst", "none"), default="restart")
     p.add_argument("--permutation", choices=("all", "eq1"), default="all")
-    p.add_argument("--mutation-rate", type=float)
-    p.add_argument("--cauchy-scale", type=float)
-    p.add_argument("--init-range", type=float)
-    p.add_argument("--burst-scale", type=float)
-    p.add_argument("--stagnation-gens", type=int, help="default: 10 (restart), 20 (burst)")
     p.add_argument(
         "--set",
         action="append",
@@ -47,6 +40,18 @@ def add_solve_arguments(p: argparse.ArgumentParser) -> None:
         "constant (e.g. short_pole_half_length=0.1)",
     )
     p.add_argument("--damping-variant", choices=("state", "observation"), default="state")
+
+
+def add_solve_arguments(p: argparse.ArgumentParser) -> None:
+    add_cell_arguments(p)
+    p.add_argument("--max-evals", type=int, default=300_000, help="budget per run")
+    p.add_argument("--json", help="write the results JSON here")
+    p.add_argument("--save-best", help="write the fastest run's solver as a controller file")
+    p.add_argument("--mutation-rate", type=float)
+    p.add_argument("--cauchy-scale", type=float)
+    p.add_argument("--init-range", type=float)
+    p.add_argument("--burst-scale", type=float)
+    p.add_argument("--stagnation-gens", type=int, help="default: 10 (restart), 20 (burst)")
     p.add_argument("--progress-every", type=int, default=20, help="generations per progress line")
 
 
@@ -65,6 +70,7 @@ def parse_assignment(text: str) -> tuple[str, float]:
 
 
 def cell_from_args(args) -> runner.Cell:
+    """The cell that ``add_cell_arguments``' flags (and solve's hyperparameter flags) describe."""
     static = dict(
         network=args.network,
         subpop_size=args.subpop_size,
@@ -73,7 +79,7 @@ def cell_from_args(args) -> runner.Cell:
         permutation=args.permutation,
         population_size=args.population_size,
     )
-    traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k) is not None}
+    traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k, None) is not None}
     traced.update(parse_assignment(a) for a in args.set)
     return runner.Cell(
         task=args.task,
@@ -172,8 +178,7 @@ def _cell_inputs(cell: runner.Cell):
     )
 
 
-def precompile(cell: runner.Cell, seeds: int, seed: int, max_evals: int) -> float:
-    """Compile a cell's program without running it (reproduce does this one cell ahead)."""
+def _execute_cell(cell: runner.Cell, seeds: int, seed: int, max_evals: int, **kwargs):
     from cosyne_jax import solve
 
     strategy, net, task, hp, params = _cell_inputs(cell)
@@ -187,9 +192,14 @@ def precompile(cell: runner.Cell, seeds: int, seed: int, max_evals: int) -> floa
         hparams=hp,
         params=params,
         damping_variant=cell.damping_variant,
-        compile_only=True,
+        **kwargs,
     )
-    return run.compile_s
+    return run, (strategy, net, task, hp, params)
+
+
+def precompile(cell: runner.Cell, seeds: int, seed: int, max_evals: int) -> float:
+    """Compile a cell's program without running it (reproduce does this one cell ahead)."""
+    return _execute_cell(cell, seeds, seed, max_evals, compile_only=True)[0].compile_s
 
 
 def run_cell(
@@ -199,8 +209,6 @@ def run_cell(
     import jax
 
     from cosyne_jax import solve
-
-    strategy, net, task, hp, params = _cell_inputs(cell)
 
     curve = dict(generation=[], evaluations=[], best_fitness=[])
 
@@ -215,18 +223,8 @@ def run_cell(
             f"{seeds} solved, {int(done.sum())} finished, {elapsed:6.1f} s"
         )
 
-    run = runner.execute(
-        solve.seed_keys(seed, seeds),
-        strategy,
-        net,
-        task,
-        fitness=cell.fitness,
-        max_evaluations=max_evals,
-        hparams=hp,
-        params=params,
-        damping_variant=cell.damping_variant,
-        chunk_generations=progress_every,
-        on_chunk=report,
+    run, (strategy, net, task, hp, params) = _execute_cell(
+        cell, seeds, seed, max_evals, chunk_generations=progress_every, on_chunk=report
     )
     res = jax.device_get(solve.result(run.carry))
     out = cell_results(

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from experiments import plots, runner, solve_cmd, sweep
+from experiments import plots, solve_cmd, sweep
 from physics import _validate
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", choices=("1a", "1b", "2a", "2b"), default="2b")
-    p.add_argument("--fitness", choices=("standard", "damping"), default="standard")
-    p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
+    solve_cmd.add_cell_arguments(p, default_seeds=20)
     p.add_argument(
         "--grid",
         nargs="+",
@@ -20,41 +18,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="axes: name=v1,v2,... or name=start:stop:count (e.g. mutation_rate=0.1,0.2 "
         "short_pole_half_length=0.05:0.5:10 subpop_size=20,30)",
     )
-    p.add_argument("--seeds", type=int, default=20, help="runs per configuration (default 20)")
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-evals", type=int, default=100_000, help="budget per run")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="finish a stopped sweep in --out")
     p.add_argument("--batch-runs", type=int, default=1024, help="runs per compiled call")
     p.add_argument("--checkpoint-every", type=int, default=20, help="generations per checkpoint")
-    p.add_argument("--network", choices=("one-unit", "hidden-output"), default="one-unit")
-    p.add_argument("--subpop-size", type=int)
-    p.add_argument("--population-size", type=int)
-    p.add_argument("--loop", choices=("g07", "paper"), default="g07")
-    p.add_argument("--stagnation", choices=("restart", "burst", "none"), default="restart")
-    p.add_argument("--permutation", choices=("all", "eq1"), default="all")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--damping-variant", choices=("state", "observation"), default="state")
 
 
-def _base(args) -> runner.Cell:
-    static = dict(
-        network=args.network,
-        subpop_size=args.subpop_size,
-        loop=args.loop,
-        stagnation=args.stagnation,
-        permutation=args.permutation,
-        population_size=args.population_size,
-    )
-    traced = dict(solve_cmd.parse_assignment(a) for a in args.set)
-    return runner.Cell(
-        task=args.task,
-        fitness=args.fitness,
-        method=args.method,
-        static=static,
-        traced=traced,
-        damping_variant=args.damping_variant,
-    )
+_base = solve_cmd.cell_from_args
 
 
 def check(args) -> None:
