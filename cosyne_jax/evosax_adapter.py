@@ -34,7 +34,7 @@ WORST_COST = 1e30
 def _evosax():
     try:
         from evosax import algorithms
-    except ImportError as err:  # pragma: no cover - depends on the environment
+    except ImportError as err:
         raise ImportError(
             "evosax strategies need the optional extra 'peers': pip install 'cosyne-jax[peers]'"
         ) from err

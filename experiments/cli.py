@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
 
         runner.enable_compilation_cache()
         return int(args.func(args) or 0)
-    except (UsageError, ValueError, TypeError) as err:
+    except (UsageError, ValueError, TypeError, ImportError) as err:
         print(f"cosyne-jax {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -72,3 +72,14 @@ def test_persistent_compilation_cache_is_used(tmp_path):
     done = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert any((tmp_path / "xla").iterdir())
+
+
+def test_missing_optional_extra_is_a_clear_error(monkeypatch, capsys):
+    import sys
+
+    from experiments import cli
+
+    monkeypatch.setitem(sys.modules, "evosax", None)  # as if the 'peers' extra were not installed
+    assert cli.main(["solve", "--task", "1a", "--method", "evosax:CMA_ES", "--seeds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "optional extra 'peers'" in err and "Traceback" not in err

@@ -137,3 +137,21 @@ def test_sigkill_mid_batch_then_resume_gives_the_uninterrupted_results(tmp_path)
     a = json.loads((whole / "results.json").read_text())["rows"]
     b = json.loads((cut / "results.json").read_text())["rows"]
     assert a == b
+
+
+@pytest.mark.parametrize(
+    "grid, message",
+    [
+        (["mutation_rate=0.1,x"], "'x' is not a number"),
+        (["nope=1,2"], "unknown grid parameter 'nope'"),
+        (["init_range=0,1"], "init_range must be finite and > 0"),
+    ],
+)
+def test_cli_bad_grid_exits_2(tmp_path, capsys, grid, message):
+    from experiments import cli
+
+    code = cli.main(["sweep", "--task", "1a", "--grid", *grid, "--out", str(tmp_path / "s")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cosyne-jax sweep: error:") and message in err
+    assert not (tmp_path / "s").exists()
