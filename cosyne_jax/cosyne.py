@@ -87,12 +87,18 @@ class CosyneConfig:
 
 @dataclasses.dataclass(frozen=True)
 class CosyneParams:
-    """Traced hyperparameters (a pytree: vmap over it for sweeps). Defaults: the paper's."""
+    """Traced hyperparameters (a pytree: vmap over it for sweeps).
+
+    Defaults: the configuration measured best across the paper's five rows (README, "Results"):
+    the paper's mutation rate 0.3 and Cauchy cut 10, but Cauchy scale 3 (paper Section 5.3:
+    0.3) and initial weights from U[-20, 20] (G07: U[-10, 10]). ``PRESETS["paper"]`` restores the
+    paper's values.
+    """
 
     mutation_rate: float | Array = 0.3
-    cauchy_scale: float | Array = 0.3
+    cauchy_scale: float | Array = 3.0
     cauchy_cut: float | Array = 10.0
-    init_range: float | Array = 10.0
+    init_range: float | Array = 20.0
     burst_scale: float | Array = 0.05
     stagnation: int | Array = 10
 
@@ -282,6 +288,29 @@ class Cosyne:
             generation=state.generation + 1,
             resets=state.resets + jnp.asarray(do_reset, jnp.int32),
         )
+
+
+# Named configurations: static switches and hyperparameter overrides of the defaults.
+PAPER_HPARAMS = dict(cauchy_scale=0.3, init_range=10.0)
+PRESETS = {
+    # Measured best across the five rows (restart after 10 stagnant generations, wider search).
+    "default": dict(switches=dict(loop="g07", stagnation="restart"), hparams={}),
+    # The paper's hyperparameters (Section 5.3) in the G07 loop with a restart after 10: the
+    # independent reference's configuration (shared/notes/polebalancing.md section 7).
+    "paper": dict(switches=dict(loop="g07", stagnation="restart"), hparams=PAPER_HPARAMS),
+    # The authors' code as read: burst around the best-ever network after 20 stagnant generations.
+    "g07": dict(
+        switches=dict(loop="g07", stagnation="burst"), hparams=dict(PAPER_HPARAMS, stagnation=20)
+    ),
+    # The literal Algorithm 2: m networks per generation, offspring replace the worst.
+    "algorithm2": dict(switches=dict(loop="paper", stagnation="restart"), hparams=PAPER_HPARAMS),
+}
+
+
+def preset(name: str) -> tuple[dict, dict]:
+    """(switches for ``make``, hyperparameter overrides for ``default_params().replace``)."""
+    _validate.check_choice("preset", name, tuple(PRESETS))
+    return dict(PRESETS[name]["switches"]), dict(PRESETS[name]["hparams"])
 
 
 def make(network, subpop_size: int = 30, **switches) -> Cosyne:

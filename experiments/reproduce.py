@@ -39,6 +39,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="skip cells already in --out")
     p.add_argument(
+        "--preset",
+        choices=("default", "paper", "g07", "algorithm2"),
+        default="default",
+        help="the CoSyNE configuration (see solve --help)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -82,9 +88,8 @@ def cells(args) -> list[runner.Cell]:
     for row in rows:
         task, fitness = runner.ROWS[row]
         for m in methods:
-            out.append(
-                runner.Cell(task=task, fitness=fitness, method=m, traced=settings.get(m, {}))
-            )
+            traced = settings.get(m, {})
+            out.append(runner.Cell(task, fitness, m, traced=traced, preset=args.preset))
     return out
 
 
@@ -110,6 +115,7 @@ def _matches(saved: dict, cell: runner.Cell, args) -> bool:
         and cfg.get("seed") == args.seed
         and cfg.get("max_evaluations") == args.max_evals
         and cfg.get("settings", {}).get("traced") == cell.traced
+        and cfg.get("settings", {}).get("preset") == cell.preset
     )
 
 

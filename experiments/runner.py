@@ -76,17 +76,23 @@ class Cell:
     static: dict = dataclasses.field(default_factory=dict)
     traced: dict = dataclasses.field(default_factory=dict)
     damping_variant: str = "state"
+    preset: str = "default"  # cosyne.PRESETS: default, paper, g07, algorithm2
 
     def __post_init__(self):
         _validate.check_choice("task", self.task, ("1a", "1b", "2a", "2b"))
         _validate.check_choice("fitness", self.fitness, FITNESSES)
         _validate.check_choice("damping_variant", self.damping_variant, ("state", "observation"))
         check_method(self.method)
+        from cosyne_jax import cosyne
+
+        _validate.check_choice("preset", self.preset, tuple(cosyne.PRESETS))
         for name, value in self.static.items():
             _validate.check_choice("setting", name, tuple(STATIC))
+            if value is None:
+                continue
             if name in STATIC_CHOICES:
                 _validate.check_choice(name, value, STATIC_CHOICES[name])
-            elif value is not None:
+            else:
                 _validate.check_int(name, value, minimum=2 if name == "population_size" else 4)
 
     @property
@@ -94,7 +100,12 @@ class Cell:
         return self.task + ("-damping" if self.fitness == "damping" else "")
 
     def setting(self, name: str):
-        return self.static.get(name, STATIC[name])
+        """A static setting: the cell's own, else its preset's, else the global default."""
+        from cosyne_jax import cosyne
+
+        if self.static.get(name) is not None:
+            return self.static[name]
+        return cosyne.PRESETS[self.preset]["switches"].get(name, STATIC[name])
 
     def replace(self, **changes) -> Cell:
         return dataclasses.replace(self, **changes)
@@ -164,9 +175,11 @@ def hyperparameters(strategy, cell: Cell, values: dict | None = None):
                 + ", ".join(n for n in allowed if n not in PHYSICS)
             )
     if cell.method == "cosyne":
-        return strategy.default_params().replace(
-            **{COSYNE_TRACED[k]: v for k, v in hp_values.items()}
-        )
+        from cosyne_jax import cosyne
+
+        _, preset_hp = cosyne.preset(cell.preset)
+        changes = preset_hp | {COSYNE_TRACED[k]: v for k, v in hp_values.items()}
+        return strategy.default_params().replace(**changes)
     init_range = hp_values.pop("init_range", 0.0)
     return strategy.default_params(init_range=init_range, **hp_values)
 

@@ -28,9 +28,16 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
     p.add_argument("--network", choices=("one-unit", "hidden-output"), default="one-unit")
     p.add_argument("--subpop-size", type=int, help="m (default: 20 one pole, 30 two poles)")
     p.add_argument("--population-size", type=int, help="evosax lambda (default 4 + 3 ln n)")
-    p.add_argument("--loop", choices=("g07", "paper"), default="g07")
-    p.add_argument("--stagnation", choices=("restart", "burst", "none"), default="restart")
-    p.add_argument("--permutation", choices=("all", "eq1"), default="all")
+    p.add_argument(
+        "--preset",
+        choices=("default", "paper", "g07", "algorithm2"),
+        default="default",
+        help="CoSyNE configuration: default (measured best), paper (its hyperparameters), g07 "
+        "(the authors' code: burst), algorithm2 (the literal loop); flags below override it",
+    )
+    p.add_argument("--loop", choices=("g07", "paper"), help="default: from --preset")
+    p.add_argument("--stagnation", choices=("restart", "burst", "none"), help="from --preset")
+    p.add_argument("--permutation", choices=("all", "eq1"), help="default: all")
     p.add_argument(
         "--set",
         action="append",
@@ -79,6 +86,7 @@ def cell_from_args(args) -> runner.Cell:
         permutation=args.permutation,
         population_size=args.population_size,
     )
+    static = {k: v for k, v in static.items() if v is not None}
     traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k, None) is not None}
     traced.update(parse_assignment(a) for a in args.set)
     return runner.Cell(
@@ -88,6 +96,7 @@ def cell_from_args(args) -> runner.Cell:
         static=static,
         traced=traced,
         damping_variant=args.damping_variant,
+        preset=args.preset,
     )
 
 
@@ -130,7 +139,7 @@ def describe_config(
         if hasattr(strategy, "config")
         else dict(algorithm=strategy.algorithm, population_size=strategy.population_size),
         hparams=hp_leaves,
-        settings=dict(static=cell.static, traced=cell.traced),
+        settings=dict(preset=cell.preset, static=cell.static, traced=cell.traced),
         network=dict(kind=net.kind, reading=cell.setting("network"), num_weights=net.num_weights),
         task=controller.describe_task(task, params),
         seed=seed,

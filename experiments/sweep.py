@@ -222,6 +222,7 @@ def _spec(base, grid, seeds, seed, max_evals, batch_runs) -> dict:
         static=base.static,
         traced=base.traced,
         damping_variant=base.damping_variant,
+        preset=base.preset,
         grid=grid,
         seeds=seeds,
         seed=seed,

@@ -17,11 +17,12 @@ def strategy(**kw):
 
 def test_init_shapes_and_first_generation():
     s = strategy()
-    st = s.init(jax.random.key(0), s.default_params())
+    hp = s.default_params().replace(init_range=10.0)  # the paper's U[-10, 10]
+    st = s.init(jax.random.key(0), hp)
     assert st.population.shape == (30, 12)  # m + l = 20 + 10
     assert int(st.evaluate.sum()) == 20  # generation 1 evaluates the m initial networks
     assert not bool(st.has_fitness.any())
-    assert float(jnp.abs(st.population).max()) <= 10.0
+    assert 9.0 < float(jnp.abs(st.population).max()) <= 10.0
 
 
 def test_ask_permutes_only_entries_with_fitness():
@@ -66,7 +67,7 @@ def test_tell_keeps_best_m_and_breeds_from_top_quarter():
 
 def test_mutation_rate_and_parents_untouched():
     s = strategy(m=40)
-    hp = s.default_params()
+    hp = s.default_params().replace(cauchy_scale=0.3)  # the paper's alpha
     st = s.init(jax.random.key(0), hp)
     st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(60, bool)})
     fit = jnp.arange(60.0)[::-1]  # already sorted: ranked == population
@@ -178,3 +179,14 @@ def test_bad_config(kwargs, match):
 def test_bad_hparams(kwargs, match):
     with pytest.raises(ValueError, match=match):
         cosyne.CosyneParams(**kwargs)
+
+
+def test_presets():
+    assert cosyne.CosyneParams().cauchy_scale == 3.0  # the measured default
+    switches, hp = cosyne.preset("paper")
+    assert hp == {"cauchy_scale": 0.3, "init_range": 10.0}
+    switches, hp = cosyne.preset("g07")
+    assert switches["stagnation"] == "burst" and hp["stagnation"] == 20
+    assert cosyne.preset("algorithm2")[0]["loop"] == "paper"
+    with pytest.raises(ValueError, match="unknown preset 'fast'"):
+        cosyne.preset("fast")
