@@ -157,8 +157,17 @@ def step(params: Params, state: Array, force: Array) -> Array:
     if np.ndim(force) != 0:
         raise ValueError(f"force must be a scalar, got shape {np.shape(force)}; vmap for batches")
     _validate.check_finite("force", force)
-    force = jnp.asarray(force, state.dtype)
-    return rk4(params, rk4(params, state, force), force)
+    return decision(params, state, jnp.asarray(force, state.dtype))
+
+
+def decision(params: Params, state: Array, force: Array) -> Array:
+    """``step`` without the input checks, for use inside traced loops (force already finite).
+
+    The two RK4 steps are a two-trip ``lax.fori_loop``, not two inlined copies: the compiled
+    episode holds one copy of the dynamics per bucket size, so this halves the program XLA
+    compiles (2b solve: 13.5 -> 6.9 s) and, measured, runs no slower (9.9 -> 8.8 s).
+    """
+    return jax.lax.fori_loop(0, 2, lambda _, s: rk4(params, s, force), state)
 
 
 def rollout(params: Params, state: Array, forces: Array) -> Array:

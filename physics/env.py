@@ -63,7 +63,7 @@ class PoleBalancing:
         y = jnp.asarray(action, state.physics.dtype).reshape(())
         force = self.task.output_to_force(y)
         safe = jnp.where(jnp.isfinite(force), force, 0.0)
-        nxt = cartpole.rk4(params, cartpole.rk4(params, state.physics, safe), safe)
+        nxt = cartpole.decision(params, state.physics, safe)
         ok = self.task.in_bounds(nxt) & jnp.isfinite(force)
         time = state.time + 1
         cap = self.task.solve_steps if self.max_steps is None else self.max_steps

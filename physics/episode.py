@@ -115,7 +115,7 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     y = jnp.asarray(y, state.dtype).reshape(())
     force = task.output_to_force(y)
     safe_force = jnp.where(jnp.isfinite(force), force, 0.0)
-    nxt = cartpole.rk4(params, cartpole.rk4(params, state, safe_force), safe_force)
+    nxt = cartpole.decision(params, state, safe_force)
     ok = task.in_bounds(nxt) & jnp.isfinite(y)
     live = ~lane["done"]
     advance = live & ok
@@ -309,7 +309,7 @@ def trajectory(
         new_pc, y = policy(policy_params, pc, obs)
         force = task.output_to_force(jnp.asarray(y, state.dtype).reshape(()))
         safe = jnp.where(jnp.isfinite(force), force, 0.0)
-        nxt = cartpole.rk4(params, cartpole.rk4(params, state, safe), safe)
+        nxt = cartpole.decision(params, state, safe)
         ok = alive & task.in_bounds(nxt) & jnp.isfinite(force)
         state = jnp.where(ok, nxt, state)
         pc = jax.tree.map(lambda a, b: jnp.where(ok, a, b), new_pc, pc)
