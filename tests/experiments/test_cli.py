@@ -83,3 +83,17 @@ def test_missing_optional_extra_is_a_clear_error(monkeypatch, capsys):
     assert cli.main(["solve", "--task", "1a", "--method", "evosax:CMA_ES", "--seeds", "1"]) == 2
     err = capsys.readouterr().err
     assert "optional extra 'peers'" in err and "Traceback" not in err
+
+
+def test_preset_reaches_the_results_file(tmp_path):
+    import json
+
+    from experiments import cli
+
+    out = tmp_path / "g07.json"
+    args = ["solve", "--task", "1a", "--seeds", "2", "--preset", "g07", "--json", str(out)]
+    assert cli.main([*args, "--max-evals", "600"]) == 0
+    cfg = json.loads(out.read_text())["config"]
+    assert cfg["settings"]["preset"] == "g07"
+    assert cfg["strategy"]["stagnation"] == "burst"
+    assert cfg["hparams"]["cauchy_scale"] == 0.3 and cfg["hparams"]["stagnation"] == 20
