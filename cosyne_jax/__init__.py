@@ -1,10 +1,12 @@
 """cosyne_jax: CoSyNE (Gomez, Schmidhuber & Miikkulainen 2008, Section 4) in JAX.
 
 Modules: ``networks`` (controllers), ``operators`` (permutation, crossover, Cauchy mutation),
-``cosyne`` (the strategy), ``solve`` (the seed-batched generation loop).
+``cosyne`` (the strategy and its presets), ``solve`` (the seed-batched generation loop),
+``evosax_adapter`` (evosax strategies in the same loop; needs the optional extra ``peers`` only
+when a strategy is built).
 """
 
-from cosyne_jax import cosyne, networks, operators, solve
+from cosyne_jax import cosyne, evosax_adapter, networks, operators, solve
 from cosyne_jax.cosyne import Cosyne, CosyneConfig, CosyneParams, CosyneState
 from cosyne_jax.solve import SolveResult, seed_keys
 
@@ -15,6 +17,7 @@ __all__ = [
     "CosyneState",
     "SolveResult",
     "cosyne",
+    "evosax_adapter",
     "networks",
     "operators",
     "seed_keys",
