@@ -6,9 +6,15 @@ simulates one flat batch of B lanes (callers flatten seeds x members into it) un
 failed or reached the cap:
 
 * the time loop is a ``lax.while_loop`` over fixed-length ``lax.scan`` chunks;
-* after each chunk the live lanes are gathered into the smallest of a few static power-of-two batch
-  sizes (a ``lax.switch``; the index is never vmapped), simulated, and scattered back, so one lane
-  balancing 100,000 steps in a batch of 2,048 costs about as much as that lane alone.
+* between chunks the live lanes are compacted, so one lane balancing 100,000 steps in a batch of
+  2,048 costs about as much as that lane alone. Two ways, one choice per backend
+  (``EpisodeConfig.compaction``): on an accelerator the live lanes are gathered into the smallest
+  of a few static power-of-two batch sizes ("buckets": one wide batch, one compiled copy of the
+  dynamics per size); on the CPU they are packed first and simulated in groups of 16 lanes, or
+  one by one when one is left ("groups": two copies of the dynamics whatever the batch, so a
+  solve compiles in about half the time, and runs no slower, because a CPU step costs nearly the
+  same per lane at 16 lanes as at 1,024). Either way the index is a ``lax.switch`` operand, never
+  vmapped.
 
 A non-finite state or output fails the lane at that step; it never crashes or poisons the batch.
 Only per-lane statistics come back; ``trajectory`` records one episode when it is wanted.
@@ -24,13 +30,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import _validate, cartpole
+from physics import _validate, cartpole, xla_cpu
 from physics.tasks import SOLVE_STEPS, Task
 
 Array = jax.Array
 Policy = Callable[[Any, Any, Array], tuple[Any, Array]]
 
 JIGGLE_MODES = ("none", "state", "observation")
+COMPACTIONS = ("auto", "buckets", "groups")
+GROUP_OVERHEAD = 3  # a group step's fixed cost, in lane steps ("groups" compaction)
 JIGGLE_WINDOW = 100  # Gruau et al.'s damping term looks at the last 100 steps
 
 
@@ -47,6 +55,15 @@ class EpisodeConfig:
       min_bucket: the smallest compacted batch size.
       bucket_factor: ratio between successive compacted batch sizes (a power of two >= 2).
       compact: gather live lanes into smaller batches after each chunk (off: plain early exit).
+      compaction: how live lanes are gathered: ``"buckets"`` (the live lanes as one batch of the
+        smallest of a few static sizes, ``min_bucket`` and ``bucket_factor``: wide batches for an
+        accelerator, one compiled copy of the dynamics per size), ``"groups"`` (the live lanes
+        packed first and simulated a group of ``group_sizes[i]`` lanes at a time: a few copies
+        whatever the batch, for the CPU, where a step costs about the same per lane at any
+        width above a few lanes), or ``"auto"`` (groups on the CPU backend when
+        ``physics.xla_cpu`` is in effect, else buckets).
+      group_sizes: the group widths, widest first, each dividing the widest; after each repacking
+        the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
       unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
         multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """
@@ -58,6 +75,8 @@ class EpisodeConfig:
     bucket_factor: int = 4
     compact: bool = True
     unroll: int = 1
+    compaction: str = "auto"
+    group_sizes: tuple[int, ...] = (16, 1)
 
     def __post_init__(self):
         _validate.check_int("max_steps", self.max_steps, minimum=1)
@@ -66,6 +85,19 @@ class EpisodeConfig:
         _validate.check_int("bucket_factor", self.bucket_factor, minimum=2)
         _validate.check_choice("jiggle", self.jiggle, JIGGLE_MODES)
         _validate.check_int("unroll", self.unroll, minimum=1)
+        _validate.check_choice("compaction", self.compaction, COMPACTIONS)
+        sizes = self.group_sizes
+        if (
+            not isinstance(sizes, tuple)
+            or not sizes
+            or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in sizes)
+            or list(sizes) != sorted(set(sizes), reverse=True)
+            or any(sizes[0] % w for w in sizes)
+        ):
+            raise ValueError(
+                "group_sizes must be a non-empty tuple of distinct positive ints, widest first, "
+                f"each dividing the first, got {sizes!r}"
+            )
         if self.chunk % self.unroll:
             raise ValueError(f"chunk ({self.chunk}) must be a multiple of unroll ({self.unroll})")
 
@@ -137,6 +169,16 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     return out, None
 
 
+def resolve_compaction(config: EpisodeConfig) -> str:
+    """``"buckets"`` or ``"groups"``: what ``run`` does with this config on the default backend."""
+    if config.compaction != "auto":
+        return config.compaction
+    # Groups pay only where XLA compiles a group's chunk loop whole (physics.xla_cpu); without
+    # that setting they run about 3x slower than buckets.
+    cpu = jax.default_backend() == "cpu"
+    return "groups" if cpu and xla_cpu.in_effect() else "buckets"
+
+
 def _chunk(policy, task, config, shared_params, lanes):
     """Run `config.chunk` decisions on a batch of lanes (vmapped over lanes)."""
 
@@ -145,6 +187,111 @@ def _chunk(policy, task, config, shared_params, lanes):
         return jax.lax.scan(step, lane, None, length=config.chunk, unroll=config.unroll)[0]
 
     return jax.vmap(one)(lanes)
+
+
+def _live(ln):
+    return jnp.sum(~ln["done"]).astype(jnp.int32)
+
+
+def _run_buckets(chunk, lanes, sizes):
+    """Run to the end, live lanes gathered into the smallest static size that holds them."""
+    batch = sizes[0]
+    size_arr = jnp.asarray(sizes, jnp.int32)
+
+    def branch(i):
+        k = sizes[i]
+        floor = sizes[i + 1] if i + 1 < len(sizes) else 0
+
+        def keep_going(ln):
+            # Stay in this bucket until its lanes would fit the next smaller one.
+            n_live = _live(ln)
+            return (n_live > 0) & (n_live > floor)
+
+        def run_bucket(ln):
+            return jax.lax.while_loop(keep_going, chunk, ln)
+
+        if k == batch:
+            return run_bucket
+
+        def compacted(ln):
+            sel = jnp.argsort(ln["done"], stable=True)[:k]  # live lanes first
+            sub = run_bucket(jax.tree.map(lambda x: x[sel], ln))
+            return jax.tree.map(lambda x, s: x.at[sel].set(s), ln, sub)
+
+        return compacted
+
+    branches = [branch(i) for i in range(len(sizes))]
+
+    def body(ln):
+        if len(branches) == 1:
+            return branches[0](ln)
+        index = jnp.sum(size_arr >= _live(ln)) - 1  # smallest bucket holding every live lane
+        return jax.lax.switch(index, branches, ln)
+
+    return jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
+
+
+def _run_groups(chunk, lanes, batch, widths):
+    """Run to the end, live lanes packed first and simulated in groups of a few static widths.
+
+    The lanes are padded to whole groups of the widest width (padding lanes are done from the
+    start) and carry their original index. After each repacking the width of least estimated
+    cost is chosen, and chunks run over the first ceil(live / width) groups until the live lanes
+    would fit one group fewer (or, with fewer live lanes than the widest group, until one more
+    lane finishes). The dynamics are compiled once per width, whatever the batch.
+    """
+    widest = widths[0]
+    padded = -(-batch // widest) * widest
+
+    def pad(x, fill):
+        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
+        return jnp.concatenate([x, extra]) if padded > batch else x
+
+    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
+    lanes["done"] = pad(lanes["done"][:batch], True)
+    lanes["index"] = jnp.arange(padded, dtype=jnp.int32)
+    width_arr = jnp.asarray(widths, jnp.int32)
+
+    def branch(width):
+        def run_width(ln):
+            n_live = _live(ln)
+            needed = (n_live + width - 1) // width
+            # Repack once one group fewer would do; below one widest group, at every finished
+            # lane (a narrower width may then be cheaper; few lanes are left to finish).
+            floor = jnp.where(n_live > widest, (needed - 1) * width, n_live - 1)
+
+            def one_group(g, ln):
+                start = g * width
+                sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
+                sub = chunk(sub)
+                return jax.tree.map(
+                    lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
+                )
+
+            return jax.lax.while_loop(
+                lambda ln: _live(ln) > floor,
+                lambda ln: jax.lax.fori_loop(0, needed, one_group, ln),
+                ln,
+            )
+
+        return run_width
+
+    branches = [branch(w) for w in widths]
+
+    def repack(ln):
+        order = jnp.argsort(ln["done"], stable=True)  # live lanes first
+        ln = jax.tree.map(lambda x: x[order], ln)
+        if len(branches) == 1:
+            return branches[0](ln)
+        # The width with the least estimated cost: a group step costs about GROUP_OVERHEAD + w
+        # lane steps (measured on the CPU: 0.5 us + 0.17 us per lane).
+        groups = (_live(ln) + width_arr - 1) // width_arr
+        index = jnp.argmin(groups * (GROUP_OVERHEAD + width_arr))
+        return jax.lax.switch(index, branches, ln)
+
+    lanes = jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), repack, lanes)
+    inverse = jnp.argsort(lanes.pop("index"))
+    return jax.tree.map(lambda x: x[inverse][:batch], lanes)
 
 
 def run(
@@ -233,43 +380,14 @@ def run(
     shared_params = params if shared else None
     chunk = lambda sub: _chunk(policy, task, config, shared_params, sub)
 
-    sizes = (
-        bucket_sizes(batch, config.min_bucket, config.bucket_factor) if config.compact else (batch,)
-    )
-    size_arr = jnp.asarray(sizes, jnp.int32)
-
-    def branch(i):
-        k = sizes[i]
-        floor = sizes[i + 1] if i + 1 < len(sizes) else 0
-
-        def keep_going(ln):
-            # Stay in this bucket until its lanes would fit the next smaller one.
-            n_live = jnp.sum(~ln["done"])
-            return (n_live > 0) & (n_live > floor)
-
-        def run_bucket(ln):
-            return jax.lax.while_loop(keep_going, chunk, ln)
-
-        if k == batch:
-            return run_bucket
-
-        def compacted(ln):
-            sel = jnp.argsort(ln["done"], stable=True)[:k]  # live lanes first
-            sub = run_bucket(jax.tree.map(lambda x: x[sel], ln))
-            return jax.tree.map(lambda x, s: x.at[sel].set(s), ln, sub)
-
-        return compacted
-
-    branches = [branch(i) for i in range(len(sizes))]
-
-    def body(ln):
-        if len(branches) == 1:
-            return branches[0](ln)
-        n_live = jnp.sum(~ln["done"]).astype(jnp.int32)
-        index = jnp.sum(size_arr >= n_live) - 1  # smallest bucket holding every live lane
-        return jax.lax.switch(index, branches, ln)
-
-    lanes = jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
+    mode = resolve_compaction(config)
+    if not config.compact:
+        lanes = _run_buckets(chunk, lanes, (batch,))
+    elif mode == "groups":
+        lanes = _run_groups(chunk, lanes, batch, config.group_sizes)
+    else:
+        sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)
+        lanes = _run_buckets(chunk, lanes, sizes)
     if config.jiggle != "none":
         jiggle, recorded = jnp.sum(lanes["window"], axis=-1), lanes["recorded"]
     else:

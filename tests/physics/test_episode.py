@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from physics import cartpole, episode, fitness, tasks
+from physics import cartpole, episode, fitness, tasks, xla_cpu
 
 LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
 
@@ -48,16 +48,25 @@ def masked_scan_reference(policy, weights, carry, task, params, steps):
     return jax.jit(jax.vmap(lane))(weights, carry)
 
 
-@pytest.mark.parametrize("compact, unroll", [(True, 1), (False, 1), (True, 4)])
-def test_early_exit_matches_full_masked_scan(compact, unroll):
+COMPACTIONS = [
+    dict(compaction="buckets", min_bucket=2),
+    dict(compaction="buckets", compact=False),
+    dict(compaction="buckets", unroll=4),
+    # 12 does not divide the batch of 64: exercises the padding lanes and the index restore.
+    dict(compaction="groups", group_sizes=(12, 4, 1)),
+    dict(compaction="groups", group_sizes=(16, 1), unroll=4),
+    dict(compaction="groups", group_sizes=(5,)),
+]
+
+
+@pytest.mark.parametrize("options", COMPACTIONS, ids=lambda o: "-".join(map(str, o.values())))
+def test_early_exit_matches_full_masked_scan(options):
     task = tasks.make("2a")
     params = task.default_params()
     w = jax.random.uniform(jax.random.key(1), (64, 7), minval=-3, maxval=3)
     w = w.at[5].set(lqr_weights(task))
     carry = jnp.zeros((64, 0))
-    cfg = episode.EpisodeConfig(
-        max_steps=700, chunk=32, compact=compact, min_bucket=2, unroll=unroll
-    )
+    cfg = episode.EpisodeConfig(max_steps=700, chunk=32, **options)
     stats = jax.jit(lambda w: episode.run(linear, w, carry, task, params, cfg))(w)
     t, failed = masked_scan_reference(linear, w, carry, task, params, 700)
     np.testing.assert_array_equal(stats.balanced, t)
@@ -66,12 +75,15 @@ def test_early_exit_matches_full_masked_scan(compact, unroll):
     assert int(jnp.sum(stats.balanced < 700)) > 30
 
 
-def test_recurrent_carry_matches_reference():
+@pytest.mark.parametrize("compaction", ["buckets", "groups"])
+def test_recurrent_carry_matches_reference(compaction):
     task = tasks.make("2b")
     params = task.default_params()
     w = jax.random.uniform(jax.random.key(2), (40, 5), minval=-10, maxval=10)
     carry = jnp.zeros((40, 1))
-    cfg = episode.EpisodeConfig(max_steps=300, chunk=16, min_bucket=1)
+    cfg = episode.EpisodeConfig(
+        max_steps=300, chunk=16, min_bucket=1, compaction=compaction, group_sizes=(8, 2, 1)
+    )
     stats = episode.run(recurrent, w, carry, task, params, cfg)
     t, _ = masked_scan_reference(recurrent, w, carry, task, params, 300)
     np.testing.assert_array_equal(stats.balanced, t)
@@ -118,19 +130,20 @@ def test_nan_policy_fails_and_does_not_poison_the_batch():
     assert np.all(np.isfinite(np.asarray(fitness.standard(stats))))
 
 
-def test_inactive_lanes_are_not_simulated():
+@pytest.mark.parametrize("compaction", ["buckets", "groups"])
+def test_inactive_lanes_are_not_simulated(compaction):
     task = tasks.make("1a")
     params = task.default_params()
     w = jnp.zeros((4, 5))
     active = jnp.array([True, False, True, False])
-    stats = episode.run(
-        linear, w, jnp.zeros((4, 0)), task, params, episode.EpisodeConfig(50, 10), active=active
-    )
+    cfg = episode.EpisodeConfig(50, 10, compaction=compaction, group_sizes=(3, 1))
+    stats = episode.run(linear, w, jnp.zeros((4, 0)), task, params, cfg, active=active)
     assert np.asarray(stats.balanced)[~np.asarray(active)].tolist() == [0, 0]
     assert np.all(np.asarray(stats.balanced)[np.asarray(active)] > 0)
 
 
-def test_per_lane_params_and_initial_states():
+@pytest.mark.parametrize("compaction", ["buckets", "groups"])
+def test_per_lane_params_and_initial_states(compaction):
     task = tasks.make("1a")
     base = task.default_params()
     lanes = base.replace(
@@ -138,9 +151,8 @@ def test_per_lane_params_and_initial_states():
     )
     w = jnp.zeros((3, 5))
     s0 = jnp.array([[0.0, 0, 0.1, 0], [0.0, 0, 0.1, 0], [0.0, 0, 0.1, 0]])
-    got = episode.run(
-        linear, w, jnp.zeros((3, 0)), task, lanes, episode.EpisodeConfig(200, 7), initial_state=s0
-    )
+    cfg = episode.EpisodeConfig(200, 7, compaction=compaction, group_sizes=(2, 1))
+    got = episode.run(linear, w, jnp.zeros((3, 0)), task, lanes, cfg, initial_state=s0)
     for i, l in enumerate([0.5, 1.0, 2.0]):
         one = episode.run(
             linear,
@@ -154,6 +166,20 @@ def test_per_lane_params_and_initial_states():
         assert int(got.balanced[i]) == int(one.balanced[0])
     # Longer poles fall more slowly under the same (constant-ish) push.
     assert int(got.balanced[0]) <= int(got.balanced[1]) <= int(got.balanced[2])
+
+
+def test_auto_compaction_follows_the_backend_and_the_xla_setting(monkeypatch):
+    cfg = episode.EpisodeConfig()
+    assert episode.resolve_compaction(episode.EpisodeConfig(compaction="buckets")) == "buckets"
+    assert episode.resolve_compaction(episode.EpisodeConfig(compaction="groups")) == "groups"
+    monkeypatch.setattr(xla_cpu, "in_effect", lambda: True)
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+    assert episode.resolve_compaction(cfg) == "groups"
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert episode.resolve_compaction(cfg) == "buckets"
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
+    monkeypatch.setattr(xla_cpu, "in_effect", lambda: False)
+    assert episode.resolve_compaction(cfg) == "buckets"
 
 
 def test_bucket_sizes():
@@ -185,6 +211,13 @@ def test_trajectory_agrees_with_run(x64):
         (dict(max_steps=1.5), "max_steps must be an integer"),
         (dict(unroll=0), "unroll"),
         (dict(chunk=64, unroll=5), "chunk \\(64\\) must be a multiple of unroll \\(5\\)"),
+        (dict(compaction="lanes"), "unknown compaction"),
+        (dict(group_sizes=()), "group_sizes"),
+        (dict(group_sizes=[16, 1]), "group_sizes"),
+        (dict(group_sizes=(1, 16)), "widest first"),
+        (dict(group_sizes=(16, 3)), "each dividing the first"),
+        (dict(group_sizes=(4, 0)), "positive"),
+        (dict(group_sizes=(4, 4)), "distinct"),
     ],
 )
 def test_bad_config(kwargs, match):

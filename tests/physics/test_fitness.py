@@ -44,11 +44,14 @@ def test_damping_window_holds_last_100_post_action_states(x64):
 
     lqr = [-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677]
     w = jnp.asarray([list(2 * np.array(lqr) * np.array(task.obs_divisors)) + [0.0]])
-    cfg = fitness.damping_config("state", chunk=37)
+    # 200 steps, not the full 1,000: once the regulated cart is near rest, the 10/256 N force
+    # floor makes it chatter and two compilations' last-bit differences grow to 1e-2 (from step
+    # ~300 on); up to 200 the two programs agree to 1e-14.
+    cfg = fitness.damping_config("state", chunk=37, max_steps=200)
     st = episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg)
-    traj = episode.trajectory(policy, w[0], jnp.zeros(0), task, params, 1000)
+    traj = episode.trajectory(policy, w[0], jnp.zeros(0), task, params, 200)
     t = int(st.balanced[0])
-    assert t == int(traj["alive"].sum()) == 1000
+    assert t == int(traj["alive"].sum()) == 200
     states = np.asarray(traj["states"][1 : t + 1])
     want = np.abs(states[-100:, :4]).sum()
     assert float(st.jiggle[0]) == pytest.approx(want, rel=1e-9)
