@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from experiments.io import versions, write_json_atomic  # noqa: E402
-from physics import cartpole, episode, tasks  # noqa: E402
+from physics import cartpole, episode, tasks, xla_cpu  # noqa: E402
 
 LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
 
@@ -103,7 +103,11 @@ def mixed_batch(batch=2048):
     run_one = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg))
     flat = episode.EpisodeConfig(compact=False)
     run_flat = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, flat))
+    other = "buckets" if episode.resolve_compaction(cfg) == "groups" else "groups"
+    alt = episode.EpisodeConfig(compaction=other)
+    run_alt = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, alt))
     c_m, t_m = time_call(run_mixed, mixed)
+    c_a, t_a = time_call(run_alt, mixed)
     c_1, t_1 = time_call(run_one, jnp.asarray(good[None], jnp.float32))
     _, t_r = time_call(run_mixed, rnd)
     _, t_rf = time_call(run_flat, rnd)
@@ -112,7 +116,10 @@ def mixed_batch(batch=2048):
         batch=batch,
         longest=int(stats.balanced.max()),
         failing_within_50=int(jnp.sum(stats.balanced[1:] < 50)),
+        compaction=episode.resolve_compaction(cfg),
         mixed_s=round(t_m, 4),
+        mixed_other_compaction_s=round(t_a, 4),
+        other_compaction_compile_s=round(c_a, 2),
         lone_s=round(t_1, 4),
         ratio=t_m / t_1,
         compile_s=round(c_m, 2),
@@ -122,7 +129,9 @@ def mixed_batch(batch=2048):
     print(
         f"mixed batch of {batch} (one balances {out['longest']} steps, {out['failing_within_50']} "
         f"fail within 50): {t_m:.3f} s; lone episode {t_1:.3f} s; ratio {t_m / t_1:.2f} "
-        f"(target <= 3); compile {c_m:.1f} s",
+        f"(target <= 3); compile {c_m:.1f} s ({out['compaction']}); with {other} compaction "
+        f"{t_a:.3f} s, compile {c_a:.1f} s; random population {t_r:.3f} s, "
+        f"uncompacted {t_rf:.3f} s",
         flush=True,
     )
     return out
@@ -153,8 +162,13 @@ def main(argv=None):
     ap.add_argument("--total-steps", type=int, default=4_000_000)
     ap.add_argument("--skip-mixed", action="store_true")
     args = ap.parse_args(argv)
-    print(f"jax {jax.__version__} on {jax.devices()[0].platform}, {os.cpu_count()} CPU(s)")
-    result = dict(versions=versions(), device=str(jax.devices()[0]))
+    print(
+        f"jax {jax.__version__} on {jax.devices()[0].platform}, {os.cpu_count()} CPU(s); "
+        f"physics.xla_cpu in effect: {xla_cpu.in_effect()} (COSYNE_JAX_XLA_TUNING=off to compare)"
+    )
+    result = dict(
+        versions=versions(), device=str(jax.devices()[0]), xla_cpu_tuning=xla_cpu.in_effect()
+    )
     if args.c_reference:
         result["c_reference"] = c_reference(args.c_reference)
     batches = [int(b) for b in args.batches.split(",")]

@@ -164,8 +164,9 @@ def decision(params: Params, state: Array, force: Array) -> Array:
     """``step`` without the input checks, for use inside traced loops (force already finite).
 
     The two RK4 steps are a two-trip ``lax.fori_loop``, not two inlined copies: the compiled
-    episode holds one copy of the dynamics per bucket size, so this halves the program XLA
-    compiles (2b solve: 13.5 -> 6.9 s) and, measured, runs no slower (9.9 -> 8.8 s).
+    episode holds one copy of the dynamics per bucket size or group width, so this halves the
+    code XLA compiles per copy (2b solve with buckets: 13.5 -> 6.9 s) and, measured, runs no
+    slower (9.9 -> 8.8 s).
     """
     return jax.lax.fori_loop(0, 2, lambda _, s: rk4(params, s, force), state)
 
