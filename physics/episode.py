@@ -38,6 +38,7 @@ Policy = Callable[[Any, Any, Array], tuple[Any, Array]]
 
 JIGGLE_MODES = ("none", "state", "observation")
 COMPACTIONS = ("auto", "buckets", "groups")
+GROUPS_MAX_LANES = 4096  # "auto" uses groups up to this batch size (the CPU, physics.xla_cpu)
 GROUP_OVERHEAD = 3  # a group step's fixed cost, in lane steps ("groups" compaction)
 JIGGLE_WINDOW = 100  # Gruau et al.'s damping term looks at the last 100 steps
 
@@ -61,7 +62,8 @@ class EpisodeConfig:
         packed first and simulated a group of ``group_sizes[i]`` lanes at a time: a few copies
         whatever the batch, for the CPU, where a step costs about the same per lane at any
         width above a few lanes), or ``"auto"`` (groups on the CPU backend when
-        ``physics.xla_cpu`` is in effect, else buckets).
+        ``physics.xla_cpu`` is in effect and the batch has at most ``GROUPS_MAX_LANES`` lanes,
+        else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
       unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
@@ -169,14 +171,17 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     return out, None
 
 
-def resolve_compaction(config: EpisodeConfig) -> str:
-    """``"buckets"`` or ``"groups"``: what ``run`` does with this config on the default backend."""
+def resolve_compaction(config: EpisodeConfig, batch: int = 1) -> str:
+    """``"buckets"`` or ``"groups"``: what ``run`` does with this config and batch size here."""
     if config.compaction != "auto":
         return config.compaction
     # Groups pay only where XLA compiles a group's chunk loop whole (physics.xla_cpu); without
-    # that setting they run about 3x slower than buckets.
+    # that setting they run about 3x slower than buckets. Very wide batches (large sweep
+    # batches) run their first chunks faster as one batch: a 64-configuration x 20-seed sweep
+    # on 2b (38,400 lanes) ran 300 s in groups against about 200 s in buckets.
     cpu = jax.default_backend() == "cpu"
-    return "groups" if cpu and xla_cpu.in_effect() else "buckets"
+    groups = cpu and xla_cpu.in_effect() and batch <= GROUPS_MAX_LANES
+    return "groups" if groups else "buckets"
 
 
 def _chunk(policy, task, config, shared_params, lanes):
@@ -380,7 +385,7 @@ def run(
     shared_params = params if shared else None
     chunk = lambda sub: _chunk(policy, task, config, shared_params, sub)
 
-    mode = resolve_compaction(config)
+    mode = resolve_compaction(config, batch)
     if not config.compact:
         lanes = _run_buckets(chunk, lanes, (batch,))
     elif mode == "groups":

@@ -175,6 +175,8 @@ def test_auto_compaction_follows_the_backend_and_the_xla_setting(monkeypatch):
     monkeypatch.setattr(xla_cpu, "in_effect", lambda: True)
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     assert episode.resolve_compaction(cfg) == "groups"
+    assert episode.resolve_compaction(cfg, episode.GROUPS_MAX_LANES) == "groups"
+    assert episode.resolve_compaction(cfg, episode.GROUPS_MAX_LANES + 1) == "buckets"
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     assert episode.resolve_compaction(cfg) == "buckets"
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
