@@ -25,11 +25,12 @@ def permute_marked(key: Array, column: Array, marked: Array) -> Array:
       marked: bool (P,).
     """
     size = column.shape[0]
-    positions = jnp.argsort(~marked, stable=True)  # marked positions first, ascending
     r = jax.random.uniform(key, (size,))
-    # Unmarked entries sort after every marked one and keep their order, so they map to themselves.
+    # The marked entries in random order, first (unmarked ones sort after them).
     sources = jnp.argsort(jnp.where(marked, r, 2.0), stable=True)
-    return column.at[positions].set(column[sources])
+    # The k-th marked position (ascending) takes the k-th source: one sort, not two.
+    rank = jnp.maximum(jnp.cumsum(marked) - 1, 0)
+    return jnp.where(marked, column[sources[rank]], column)
 
 
 def eq1_probabilities(fitness: Array, has_fitness: Array, num_subpops: int) -> Array:
