@@ -167,7 +167,12 @@ def _batch_inputs(base, plan_: Plan, index: int, seeds: int, seed: int):
         params += [ph] * seeds
     keys = jnp.tile(solve.seed_keys(seed, seeds), width)
     active = jnp.arange(width * seeds) < len(cells) * seeds
-    return strategy, net, task, keys, _stack(hps), _stack(params), active, cells
+    # A grid that leaves the physics alone shares one set of constants: per-lane constants cost
+    # about 1.2x the simulation time and compilation (measured on 2b) for nothing. Decided for
+    # the whole grid, so that its batches share one compiled program.
+    varies_physics = any(name in runner.PHYSICS for c in plan_.configs for name in c)
+    params = _stack(params) if varies_physics else params[0]
+    return strategy, net, task, keys, _stack(hps), params, active, cells
 
 
 def _same_group(plan_: Plan, a, b) -> bool:

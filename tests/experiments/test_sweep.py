@@ -44,6 +44,19 @@ def test_malformed_grids_are_named(items, message):
         sweep.parse_grid(items)
 
 
+def test_batch_physics_is_shared_unless_the_grid_varies_it():
+    base = runner.Cell(task="2a", traced={"cart_mass": 1.5})
+    hp_only = sweep.plan(base, {"mutation_rate": [0.1, 0.3]}, 3, 64)
+    *_, hps, params, active, _ = sweep._batch_inputs(base, hp_only, 0, 3, 0)
+    assert np.shape(params.pole_masses) == (2,) and float(params.cart_mass) == 1.5
+    np.testing.assert_allclose(hps.mutation_rate, [0.1] * 3 + [0.3] * 3)
+    physics = sweep.plan(base, {"short_pole_half_length": [0.05, 0.2]}, 3, 64)
+    *_, params, active, _ = sweep._batch_inputs(base, physics, 0, 3, 0)
+    assert np.shape(params.pole_masses) == (6, 2) and np.shape(params.cart_mass) == (6,)
+    np.testing.assert_allclose(params.pole_half_lengths[:, 1], [0.05] * 3 + [0.2] * 3)
+    np.testing.assert_allclose(params.cart_mass, 1.5)
+
+
 def test_plan_validates_before_tracing_and_groups_static_settings():
     with pytest.raises(ValueError, match="unknown grid parameter 'mutation'"):
         sweep.plan(BASE, {"mutation": [0.1]}, 4, 64)
