@@ -103,7 +103,7 @@ def mixed_batch(batch=2048):
     run_one = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg))
     flat = episode.EpisodeConfig(compact=False)
     run_flat = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, flat))
-    other = "buckets" if episode.resolve_compaction(cfg, batch) == "groups" else "groups"
+    other = "buckets" if episode.resolve_compaction(cfg) == "groups" else "groups"
     alt = episode.EpisodeConfig(compaction=other)
     run_alt = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, alt))
     c_m, t_m = time_call(run_mixed, mixed)
@@ -116,7 +116,7 @@ def mixed_batch(batch=2048):
         batch=batch,
         longest=int(stats.balanced.max()),
         failing_within_50=int(jnp.sum(stats.balanced[1:] < 50)),
-        compaction=episode.resolve_compaction(cfg, batch),
+        compaction=episode.resolve_compaction(cfg),
         mixed_s=round(t_m, 4),
         mixed_other_compaction_s=round(t_a, 4),
         other_compaction_compile_s=round(c_a, 2),

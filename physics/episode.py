@@ -10,11 +10,13 @@ failed or reached the cap:
   2,048 costs about as much as that lane alone. Two ways, one choice per backend
   (``EpisodeConfig.compaction``): on an accelerator the live lanes are gathered into the smallest
   of a few static power-of-two batch sizes ("buckets": one wide batch, one compiled copy of the
-  dynamics per size); on the CPU they are packed first and simulated in groups of 16 lanes, or
-  one by one when one is left ("groups": two copies of the dynamics whatever the batch, so a
-  solve compiles in about half the time, and runs no slower, because a CPU step costs nearly the
-  same per lane at 16 lanes as at 1,024). Either way the index is a ``lax.switch`` operand, never
-  vmapped.
+  dynamics per size); on the CPU they are packed first and simulated in groups of 16, 4 or 1
+  lanes ("groups": three copies of the dynamics whatever the batch, so a solve compiles in about
+  half the time, and runs no slower, because a CPU step costs nearly the same per lane at 16
+  lanes as at 1,024). A CPU batch wider than ``group_batch`` (a sweep's) first runs as wide
+  batches halving with the live lanes, where XLA spreads a step over the cores, and goes to
+  groups below ``group_batch`` live lanes. Either way the index is a ``lax.switch`` operand,
+  never vmapped.
 
 A non-finite state or output fails the lane at that step; it never crashes or poisons the batch.
 Only per-lane statistics come back; ``trajectory`` records one episode when it is wanted.
@@ -38,8 +40,7 @@ Policy = Callable[[Any, Any, Array], tuple[Any, Array]]
 
 JIGGLE_MODES = ("none", "state", "observation")
 COMPACTIONS = ("auto", "buckets", "groups")
-GROUPS_MAX_LANES = 4096  # "auto" uses groups up to this batch size (the CPU, physics.xla_cpu)
-GROUP_OVERHEAD = 3  # a group step's fixed cost, in lane steps ("groups" compaction)
+GROUP_OVERHEAD = 1  # a group step's fixed cost, in lane steps ("groups" compaction, measured)
 JIGGLE_WINDOW = 100  # Gruau et al.'s damping term looks at the last 100 steps
 
 
@@ -62,10 +63,13 @@ class EpisodeConfig:
         packed first and simulated a group of ``group_sizes[i]`` lanes at a time: a few copies
         whatever the batch, for the CPU, where a step costs about the same per lane at any
         width above a few lanes), or ``"auto"`` (groups on the CPU backend when
-        ``physics.xla_cpu`` is in effect and the batch has at most ``GROUPS_MAX_LANES`` lanes,
-        else buckets).
+        ``physics.xla_cpu`` is in effect, else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
+      group_batch: with ``"groups"``, a batch of more lanes first runs as wide batches (sizes
+        halving, the buckets of factor 2 from the batch down to ``group_batch``) while its live
+        lanes fill them: on a wide batch XLA spreads each step over the CPU's cores, which a
+        group loop does not.
       unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
         multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """
@@ -78,7 +82,8 @@ class EpisodeConfig:
     compact: bool = True
     unroll: int = 1
     compaction: str = "auto"
-    group_sizes: tuple[int, ...] = (16, 1)
+    group_sizes: tuple[int, ...] = (16, 4, 1)
+    group_batch: int = 2048
 
     def __post_init__(self):
         _validate.check_int("max_steps", self.max_steps, minimum=1)
@@ -99,6 +104,12 @@ class EpisodeConfig:
             raise ValueError(
                 "group_sizes must be a non-empty tuple of distinct positive ints, widest first, "
                 f"each dividing the first, got {sizes!r}"
+            )
+        _validate.check_int("group_batch", self.group_batch, minimum=1)
+        if self.group_batch < sizes[0]:
+            raise ValueError(
+                f"group_batch ({self.group_batch}) must be at least the widest group size "
+                f"({sizes[0]})"
             )
         if self.chunk % self.unroll:
             raise ValueError(f"chunk ({self.chunk}) must be a multiple of unroll ({self.unroll})")
@@ -171,17 +182,14 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     return out, None
 
 
-def resolve_compaction(config: EpisodeConfig, batch: int = 1) -> str:
-    """``"buckets"`` or ``"groups"``: what ``run`` does with this config and batch size here."""
+def resolve_compaction(config: EpisodeConfig) -> str:
+    """``"buckets"`` or ``"groups"``: what ``run`` does with this config here."""
     if config.compaction != "auto":
         return config.compaction
     # Groups pay only where XLA compiles a group's chunk loop whole (physics.xla_cpu); without
-    # that setting they run about 3x slower than buckets. Very wide batches (large sweep
-    # batches) run their first chunks faster as one batch: a 64-configuration x 20-seed sweep
-    # on 2b (38,400 lanes) ran 300 s in groups against about 200 s in buckets.
+    # that setting they run about 3x slower than buckets.
     cpu = jax.default_backend() == "cpu"
-    groups = cpu and xla_cpu.in_effect() and batch <= GROUPS_MAX_LANES
-    return "groups" if groups else "buckets"
+    return "groups" if cpu and xla_cpu.in_effect() else "buckets"
 
 
 def _chunk(policy, task, config, shared_params, lanes):
@@ -198,8 +206,11 @@ def _live(ln):
     return jnp.sum(~ln["done"]).astype(jnp.int32)
 
 
-def _run_buckets(chunk, lanes, sizes):
-    """Run to the end, live lanes gathered into the smallest static size that holds them."""
+def _run_buckets(chunk, lanes, sizes, last=None):
+    """Run to the end, live lanes gathered into the smallest static size that holds them.
+
+    ``last``, if given, runs the lanes of the smallest size to the end in its own way.
+    """
     batch = sizes[0]
     size_arr = jnp.asarray(sizes, jnp.int32)
 
@@ -213,6 +224,8 @@ def _run_buckets(chunk, lanes, sizes):
             return (n_live > 0) & (n_live > floor)
 
         def run_bucket(ln):
+            if last is not None and i == len(sizes) - 1:
+                return last(ln)
             return jax.lax.while_loop(keep_going, chunk, ln)
 
         if k == batch:
@@ -289,7 +302,7 @@ def _run_groups(chunk, lanes, batch, widths):
         if len(branches) == 1:
             return branches[0](ln)
         # The width with the least estimated cost: a group step costs about GROUP_OVERHEAD + w
-        # lane steps (measured on the CPU: 0.5 us + 0.17 us per lane).
+        # lane steps (measured on the CPU, 2b network: 0.15 us + 0.15 us per lane).
         groups = (_live(ln) + width_arr - 1) // width_arr
         index = jnp.argmin(groups * (GROUP_OVERHEAD + width_arr))
         return jax.lax.switch(index, branches, ln)
@@ -385,9 +398,13 @@ def run(
     shared_params = params if shared else None
     chunk = lambda sub: _chunk(policy, task, config, shared_params, sub)
 
-    mode = resolve_compaction(config, batch)
+    mode = resolve_compaction(config)
     if not config.compact:
         lanes = _run_buckets(chunk, lanes, (batch,))
+    elif mode == "groups" and batch > config.group_batch:
+        sizes = bucket_sizes(batch, config.group_batch, 2)
+        grouped = lambda ln: _run_groups(chunk, ln, sizes[-1], config.group_sizes)
+        lanes = _run_buckets(chunk, lanes, sizes, grouped)
     elif mode == "groups":
         lanes = _run_groups(chunk, lanes, batch, config.group_sizes)
     else:

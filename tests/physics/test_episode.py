@@ -56,6 +56,10 @@ COMPACTIONS = [
     dict(compaction="groups", group_sizes=(12, 4, 1)),
     dict(compaction="groups", group_sizes=(16, 1), unroll=4),
     dict(compaction="groups", group_sizes=(5,)),
+    # A batch wider than group_batch: wide halving batches (64, 32), then groups within 16.
+    dict(compaction="groups", group_sizes=(8, 1), group_batch=16),
+    # group_batch that is not a power of two: the wide phase stops at 32 lanes.
+    dict(compaction="groups", group_sizes=(4, 1), group_batch=20, unroll=2),
 ]
 
 
@@ -75,15 +79,19 @@ def test_early_exit_matches_full_masked_scan(options):
     assert int(jnp.sum(stats.balanced < 700)) > 30
 
 
-@pytest.mark.parametrize("compaction", ["buckets", "groups"])
-def test_recurrent_carry_matches_reference(compaction):
+# "wide": a batch wider than group_batch, so wide halving batches run before the groups.
+MODES = {"buckets": dict(compaction="buckets"), "groups": dict(compaction="groups")}
+MODES["wide"] = dict(compaction="groups", group_batch=2)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_recurrent_carry_matches_reference(mode):
     task = tasks.make("2b")
     params = task.default_params()
     w = jax.random.uniform(jax.random.key(2), (40, 5), minval=-10, maxval=10)
     carry = jnp.zeros((40, 1))
-    cfg = episode.EpisodeConfig(
-        max_steps=300, chunk=16, min_bucket=1, compaction=compaction, group_sizes=(8, 2, 1)
-    )
+    options = MODES[mode] | (dict(group_batch=8) if mode == "wide" else {})
+    cfg = episode.EpisodeConfig(max_steps=300, chunk=16, group_sizes=(8, 2, 1), **options)
     stats = episode.run(recurrent, w, carry, task, params, cfg)
     t, _ = masked_scan_reference(recurrent, w, carry, task, params, 300)
     np.testing.assert_array_equal(stats.balanced, t)
@@ -130,20 +138,20 @@ def test_nan_policy_fails_and_does_not_poison_the_batch():
     assert np.all(np.isfinite(np.asarray(fitness.standard(stats))))
 
 
-@pytest.mark.parametrize("compaction", ["buckets", "groups"])
-def test_inactive_lanes_are_not_simulated(compaction):
+@pytest.mark.parametrize("mode", MODES)
+def test_inactive_lanes_are_not_simulated(mode):
     task = tasks.make("1a")
     params = task.default_params()
     w = jnp.zeros((4, 5))
     active = jnp.array([True, False, True, False])
-    cfg = episode.EpisodeConfig(50, 10, compaction=compaction, group_sizes=(3, 1))
+    cfg = episode.EpisodeConfig(50, 10, group_sizes=(2, 1), **MODES[mode])
     stats = episode.run(linear, w, jnp.zeros((4, 0)), task, params, cfg, active=active)
     assert np.asarray(stats.balanced)[~np.asarray(active)].tolist() == [0, 0]
     assert np.all(np.asarray(stats.balanced)[np.asarray(active)] > 0)
 
 
-@pytest.mark.parametrize("compaction", ["buckets", "groups"])
-def test_per_lane_params_and_initial_states(compaction):
+@pytest.mark.parametrize("mode", MODES)
+def test_per_lane_params_and_initial_states(mode):
     task = tasks.make("1a")
     base = task.default_params()
     lanes = base.replace(
@@ -151,7 +159,7 @@ def test_per_lane_params_and_initial_states(compaction):
     )
     w = jnp.zeros((3, 5))
     s0 = jnp.array([[0.0, 0, 0.1, 0], [0.0, 0, 0.1, 0], [0.0, 0, 0.1, 0]])
-    cfg = episode.EpisodeConfig(200, 7, compaction=compaction, group_sizes=(2, 1))
+    cfg = episode.EpisodeConfig(200, 7, group_sizes=(2, 1), **MODES[mode])
     got = episode.run(linear, w, jnp.zeros((3, 0)), task, lanes, cfg, initial_state=s0)
     for i, l in enumerate([0.5, 1.0, 2.0]):
         one = episode.run(
@@ -175,8 +183,6 @@ def test_auto_compaction_follows_the_backend_and_the_xla_setting(monkeypatch):
     monkeypatch.setattr(xla_cpu, "in_effect", lambda: True)
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     assert episode.resolve_compaction(cfg) == "groups"
-    assert episode.resolve_compaction(cfg, episode.GROUPS_MAX_LANES) == "groups"
-    assert episode.resolve_compaction(cfg, episode.GROUPS_MAX_LANES + 1) == "buckets"
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
     assert episode.resolve_compaction(cfg) == "buckets"
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
@@ -220,6 +226,8 @@ def test_trajectory_agrees_with_run(x64):
         (dict(group_sizes=(16, 3)), "each dividing the first"),
         (dict(group_sizes=(4, 0)), "positive"),
         (dict(group_sizes=(4, 4)), "distinct"),
+        (dict(group_batch=0), "group_batch"),
+        (dict(group_sizes=(32, 1), group_batch=16), "at least the widest group size \\(32\\)"),
     ],
 )
 def test_bad_config(kwargs, match):
