@@ -66,10 +66,10 @@ class EpisodeConfig:
         ``physics.xla_cpu`` is in effect, else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
-      group_batch: with ``"groups"``, a batch of more lanes first runs as wide batches (sizes
-        halving, the buckets of factor 2 from the batch down to ``group_batch``) while its live
-        lanes fill them: on a wide batch XLA spreads each step over the CPU's cores, which a
-        group loop does not.
+      group_batch: with ``"groups"``, a batch of more lanes first runs as wide batches while
+        its live lanes fill them (B, then the powers of two below it down to the smallest that
+        is at least ``group_batch``; the group loop takes the lanes of that last size): on a
+        wide batch XLA spreads each step over the CPU's cores, which a group loop does not.
       unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
         multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """
