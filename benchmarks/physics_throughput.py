@@ -1,14 +1,15 @@
 """Physics throughput: simulated control steps per second, beside the C reference simulator.
 
-    python benchmarks/physics_throughput.py [--json OUT] [--c-reference /tmp/cosyne-bench/sim_fast]
+    python benchmarks/physics_throughput.py [--json OUT] [--c-reference PATH/TO/sim_fast]
 
-Times (compile reported apart) a double-pole batch driven by the fixed linear controller of
-``shared/bench/sim.c`` (force = 10 tanh(W . s), failed carts frozen by a mask), for batches of
+Times (compile reported apart) a double-pole batch driven by a fixed linear controller (a discrete
+LQR gain, force = 10 tanh(W . s), failed carts frozen by a mask), for batches of
 1, 64, 1024 and 16,384 carts in float32 and float64. Then the mixed-batch test of the episode
 runner: 2,048 networks of which one balances 100,000 steps and the rest fail early, against
 that one alone.
-With --c-reference it runs the C simulator (built by ``sh ../shared/bench/build.sh``) in the same
-process tree, one core and two, and prints each JAX figure as a ratio to it.
+With --c-reference it runs a C simulator of the same equations that you built yourself (not part
+of this repository; it must take the same arguments as this script passes it) in the same process
+tree, one core and two, and prints each JAX figure as a ratio to it.
 """
 
 from __future__ import annotations
@@ -101,7 +102,7 @@ def mixed_batch(batch=2048):
     cfg = episode.EpisodeConfig()
     run_mixed = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, cfg))
     run_one = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg))
-    flat = episode.EpisodeConfig(compact=False)
+    flat = episode.EpisodeConfig(compaction="none")
     run_flat = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, flat))
     other = "buckets" if episode.resolve_compaction(cfg) == "groups" else "groups"
     alt = episode.EpisodeConfig(compaction=other)
@@ -156,7 +157,7 @@ def c_reference(path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the figures here (atomically)")
-    ap.add_argument("--c-reference", help="path to the built sim_fast of shared/bench")
+    ap.add_argument("--c-reference", help="path to a built C simulator of the same equations")
     ap.add_argument("--batches", default="1,64,1024,16384")
     ap.add_argument("--dtypes", default="float32,float64")
     ap.add_argument("--total-steps", type=int, default=4_000_000)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from experiments import runner, sweep  # noqa: E402
+from experiments import cells, sweep  # noqa: E402
 from experiments.io import versions, write_json_atomic  # noqa: E402
 
 GRID = {
@@ -35,7 +35,7 @@ def timed_sweep(grid, seeds, max_evals, batch_runs):
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         rows = sweep.run(
-            runner.Cell(task="2b"),
+            cells.Cell(task="2b"),
             grid,
             seeds=seeds,
             max_evaluations=max_evals,

@@ -2,21 +2,22 @@
 
 n subpopulations, one per synaptic weight, of m real numbers each: an n x m matrix, held here as
 rows = networks (population[P, n]). One generation, as the authors' code of the period ran it
-("G07", ``shared/notes/polebalancing.md`` §4):
+("G07": Gomez's 2007 CoSyNE release; docs/conventions.md):
 
 1. ``ask``: in each subpopulation independently, permute the entries that carry a fitness (all but
    last generation's offspring; Section 4: "permutes all weights, except the newly inserted
    offspring"), or under Eq. 1 only those marked with its probability. Every row is then a network
    to evaluate (generation 1: the m initial ones; later m + l).
 2. ``tell``: each weight gets its network's fitness. If the best fitness has not improved for
-   ``stagnation`` generations, the population is reset (``"burst"``: every weight := best-ever +
-   Cauchy(0.05), G07's default; ``"restart"``: fresh U[-range, range]) and recombination is skipped.
+   ``stagnation_gens`` generations, the population is reset (``"burst"``: every weight :=
+   best-ever + Cauchy(0.05), G07's default; ``"restart"``: fresh U[-range, range]) and
+   recombination is skipped.
    Otherwise sort by fitness and keep the best m; the top quarter (nb = m // 4) are parents; 1-point
    crossover per neuron segment gives l = 2 nb offspring, appended; every weight except the
    parents' is perturbed with probability ``mutation_rate`` by Cauchy(``cauchy_scale``) noise cut
    at ``cauchy_cut``.
 
-``loop="paper"`` is the literal Algorithm 2 instead: m networks per generation, the l offspring
+``loop="algorithm2"`` is the literal Algorithm 2 instead: m networks per generation, the l offspring
 replace the l least fit (lines 9-11), and only the new offspring are mutated (Section 5.3: "each
 weight in a new network"). Fitness is maximised; NaN counts as the worst value.
 """
@@ -30,11 +31,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import operators
-from physics import _validate
+from physics import checks
 
 Array = jax.Array
 
-LOOPS = ("g07", "paper")
+LOOPS = ("g07", "algorithm2")
 STAGNATION = ("restart", "burst", "none")
 PERMUTATIONS = ("all", "eq1")
 
@@ -47,8 +48,10 @@ class CosyneConfig:
       num_weights: n, one subpopulation per weight.
       segments: (start, length) of each neuron's genes; crossover cuts inside each.
       subpop_size: m (paper: 20 for one pole, 30 for two).
-      loop: ``"g07"`` (authors' code: m + l networks per generation) or ``"paper"``.
-      stagnation: ``"restart"``, ``"burst"`` (G07) or ``"none"``.
+      loop: ``"g07"`` (authors' code: m + l networks per generation) or ``"algorithm2"`` (the
+        paper's Algorithm 2 as written: m networks per generation).
+      stagnation: what a stagnant run does: ``"restart"``, ``"burst"`` (G07) or ``"none"``; how
+        many generations count as stagnant is the hyperparameter ``stagnation_gens``.
       permutation: ``"all"`` (the paper's experiments) or ``"eq1"`` (Eq. 1 marking).
     """
 
@@ -60,12 +63,12 @@ class CosyneConfig:
     permutation: str = "all"
 
     def __post_init__(self):
-        _validate.check_int("num_weights", self.num_weights, minimum=1)
-        _validate.check_int("subpop_size", self.subpop_size, minimum=4)
-        _validate.check_choice("loop", self.loop, LOOPS)
-        _validate.check_choice("stagnation", self.stagnation, STAGNATION)
-        _validate.check_choice("permutation", self.permutation, PERMUTATIONS)
-        if self.loop == "paper" and self.num_offspring >= self.subpop_size:
+        checks.check_int("num_weights", self.num_weights, minimum=1)
+        checks.check_int("subpop_size", self.subpop_size, minimum=4)
+        checks.check_choice("loop", self.loop, LOOPS)
+        checks.check_choice("stagnation", self.stagnation, STAGNATION)
+        checks.check_choice("permutation", self.permutation, PERMUTATIONS)
+        if self.loop == "algorithm2" and self.num_offspring >= self.subpop_size:
             raise ValueError("subpop_size too small for the paper loop's replacement")
         operators.segment_tables(self.segments, self.num_weights)
 
@@ -100,19 +103,31 @@ class CosyneParams:
     cauchy_cut: float | Array = 10.0
     init_range: float | Array = 20.0
     burst_scale: float | Array = 0.05
-    stagnation: int | Array = 10
-
-    def __post_init__(self):
-        if _validate.is_concrete(self.mutation_rate):
-            _validate.check_finite("mutation_rate", self.mutation_rate)
-            rate = np.asarray(self.mutation_rate, np.float64)
-            if np.any(rate < 0) or np.any(rate > 1):
-                raise ValueError(f"mutation_rate must lie in [0, 1], got {self.mutation_rate}")
-        for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "stagnation"):
-            _validate.check_positive(name, getattr(self, name))
+    stagnation_gens: int | Array = 10
 
     def replace(self, **changes) -> CosyneParams:
-        return dataclasses.replace(self, **changes)
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
+
+
+def check_params(hparams: CosyneParams) -> CosyneParams:
+    """Raise ValueError naming the field unless every concrete value is in its range.
+
+    Run at the entry points (``replace``, ``solve``), never in the constructor: JAX rebuilds the
+    pytree on every unflatten (``tree.map``, ``vmap``, gradients), where the leaves may be
+    zeros, tracers or cotangents that no range applies to.
+    """
+    if not isinstance(hparams, CosyneParams):
+        raise TypeError(f"hparams must be CosyneParams, got {type(hparams).__name__}")
+    if checks.is_concrete(hparams.mutation_rate):
+        checks.check_finite("mutation_rate", hparams.mutation_rate)
+        rate = np.asarray(hparams.mutation_rate, np.float64)
+        if np.any(rate < 0) or np.any(rate > 1):
+            raise ValueError(f"mutation_rate must lie in [0, 1], got {hparams.mutation_rate}")
+    for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "stagnation_gens"):
+        checks.check_positive(name, getattr(hparams, name))
+    checks.check_integral("stagnation_gens", hparams.stagnation_gens)
+    return hparams
 
 
 HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(CosyneParams))
@@ -168,7 +183,6 @@ class Cosyne:
     """
 
     config: CosyneConfig
-    name: str = "cosyne"
 
     @property
     def population_size(self) -> int:
@@ -179,8 +193,15 @@ class Cosyne:
         return self.config.num_weights
 
     def default_params(self) -> CosyneParams:
-        """The paper's settings; stagnation 20 for G07's burst, 10 for a restart (measured)."""
-        return CosyneParams(stagnation=20 if self.config.stagnation == "burst" else 10)
+        """The tuned default (``CosyneParams``' defaults; ``preset("paper")`` has the paper's).
+
+        ``stagnation_gens`` is 20 for G07's burst and 10 for a restart (measured).
+        """
+        return CosyneParams(stagnation_gens=20 if self.config.stagnation == "burst" else 10)
+
+    def check_params(self, hparams: CosyneParams) -> CosyneParams:
+        """``check_params`` (module level): the solve loop calls it before tracing."""
+        return check_params(hparams)
 
     def init(self, key: Array, hparams: CosyneParams) -> CosyneState:
         cfg = self.config
@@ -241,7 +262,7 @@ class Cosyne:
         improved = gen_best > state.reset_best
         reset_best = jnp.maximum(state.reset_best, gen_best)
         stagnant = jnp.where(improved, 0, state.stagnant + 1)
-        do_reset = (stagnant >= hparams.stagnation) if cfg.stagnation != "none" else False
+        do_reset = (stagnant >= hparams.stagnation_gens) if cfg.stagnation != "none" else False
 
         # Recombination: sort (stable, best first), keep the best m, breed from the top quarter.
         order = jnp.argsort(-fitness, stable=True)
@@ -296,20 +317,23 @@ PRESETS = {
     # Measured best across the five rows (restart after 10 stagnant generations, wider search).
     "default": dict(switches=dict(loop="g07", stagnation="restart"), hparams={}),
     # The paper's hyperparameters (Section 5.3) in the G07 loop with a restart after 10: the
-    # independent reference's configuration (shared/notes/polebalancing.md section 7).
+    # configuration of an independent reimplementation (docs/results.md).
     "paper": dict(switches=dict(loop="g07", stagnation="restart"), hparams=PAPER_HPARAMS),
     # The authors' code as read: burst around the best-ever network after 20 stagnant generations.
     "g07": dict(
-        switches=dict(loop="g07", stagnation="burst"), hparams=dict(PAPER_HPARAMS, stagnation=20)
+        switches=dict(loop="g07", stagnation="burst"),
+        hparams=dict(PAPER_HPARAMS, stagnation_gens=20),
     ),
     # The literal Algorithm 2: m networks per generation, offspring replace the worst.
-    "algorithm2": dict(switches=dict(loop="paper", stagnation="restart"), hparams=PAPER_HPARAMS),
+    "algorithm2": dict(
+        switches=dict(loop="algorithm2", stagnation="restart"), hparams=PAPER_HPARAMS
+    ),
 }
 
 
 def preset(name: str) -> tuple[dict, dict]:
     """(switches for ``make``, hyperparameter overrides for ``default_params().replace``)."""
-    _validate.check_choice("preset", name, tuple(PRESETS))
+    checks.check_choice("preset", name, tuple(PRESETS))
     return dict(PRESETS[name]["switches"]), dict(PRESETS[name]["hparams"])
 
 

@@ -24,7 +24,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from physics import _validate
+from physics import checks
 
 Array = jax.Array
 # Cost given to evosax for non-finite fitness: finite, and worse than any real one.
@@ -77,7 +77,29 @@ class EvosaxParams:
     init_range: float | Array = 0.0
 
     def replace(self, **changes) -> EvosaxParams:
-        return dataclasses.replace(self, **changes)
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
+
+
+def check_params(hparams: EvosaxParams) -> EvosaxParams:
+    """Raise ValueError naming the field unless every concrete value is finite and in range.
+
+    Every evosax hyperparameter must be finite; those named ``std*`` or ``lr*`` (step sizes and
+    learning rates) must be > 0, except ``std_min`` (>= 0); ``init_range`` >= 0. evosax itself
+    accepts a NaN or negative ``std_init`` and returns NaN populations.
+    """
+    if not isinstance(hparams, EvosaxParams):
+        raise TypeError(f"hparams must be EvosaxParams, got {type(hparams).__name__}")
+    checks.check_nonnegative("init_range", hparams.init_range)
+    inner = hparams.inner
+    for f in dataclasses.fields(inner):
+        value = getattr(inner, f.name)
+        checks.check_finite(f.name, value)
+        if f.name == "std_min":
+            checks.check_nonnegative(f.name, value)
+        elif f.name.startswith(("std", "lr")):
+            checks.check_positive(f.name, value)
+    return hparams
 
 
 jax.tree_util.register_dataclass(EvosaxParams, data_fields=["inner", "init_range"], meta_fields=[])
@@ -110,18 +132,14 @@ class EvosaxStrategy:
     population_size: int
 
     def __post_init__(self):
-        _validate.check_int("num_weights", self.num_weights, minimum=1)
-        _validate.check_int("population_size", self.population_size, minimum=2)
+        checks.check_int("num_weights", self.num_weights, minimum=1)
+        checks.check_int("population_size", self.population_size, minimum=2)
         names = available()
         if self.algorithm not in names:
             raise ValueError(
                 f"unknown evosax strategy {self.algorithm!r}; distribution-based ones: "
                 + ", ".join(names)
             )
-
-    @property
-    def name(self) -> str:
-        return f"evosax:{self.algorithm}"
 
     @property
     def _es(self):
@@ -133,8 +151,11 @@ class EvosaxStrategy:
         unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(inner)})
         if unknown:
             raise ValueError(f"{self.algorithm} has no hyperparameter(s) {', '.join(unknown)}")
-        _validate.check_nonnegative("init_range", init_range)
-        return EvosaxParams(inner=inner.replace(**overrides), init_range=init_range)
+        return check_params(EvosaxParams(inner=inner.replace(**overrides), init_range=init_range))
+
+    def check_params(self, hparams: EvosaxParams) -> EvosaxParams:
+        """``check_params`` (module level): the solve loop calls it before tracing."""
+        return check_params(hparams)
 
     def init(self, key: Array, hparams: EvosaxParams) -> EvosaxState:
         key_mean, key_init = jax.random.split(key)

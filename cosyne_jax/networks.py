@@ -6,7 +6,7 @@ not a network parameter (G07: ``Network::bias = 0``). Each network is a static s
 weights are adjacent: input, then output or recurrent), ``init_carry()`` and
 ``apply(weights, carry, obs) -> (carry, output)`` for one network; vmap it outward.
 
-Gene layout of the flat weight vector, per neuron in order (``shared/notes/polebalancing.md`` §4):
+Gene layout of the flat weight vector, per neuron in order (G07's layout; docs/conventions.md):
 * ``SingleLayer(I)``: one unit, y = sigma(w . u); genes [w_1..w_I].
 * ``FeedForward(I, H, output_bias)``: h_k = sigma(W_k . u), y = sigma(sum_k v_k h_k [+ b]);
   hidden neuron k's gene is [W_k1..W_kI, v_k]; the output bias b (its input fixed at 1) is a
@@ -24,16 +24,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import _validate
+from physics import checks
 from physics.tasks import Task
 
 Array = jax.Array
 
 READINGS = ("one-unit", "hidden-output")
-
-
-def _sigmoid(z):
-    return jax.nn.sigmoid(z)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,7 +40,7 @@ class SingleLayer:
     kind: str = dataclasses.field(default="single_layer", init=False)
 
     def __post_init__(self):
-        _validate.check_int("num_inputs", self.num_inputs, minimum=1)
+        checks.check_int("num_inputs", self.num_inputs, minimum=1)
 
     @property
     def num_weights(self) -> int:
@@ -66,7 +62,7 @@ class SingleLayer:
         return {"input_output": w.reshape(1, self.num_inputs)}
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
-        return carry, _sigmoid(jnp.dot(weights, obs.astype(weights.dtype)))
+        return carry, jax.nn.sigmoid(jnp.dot(weights, obs.astype(weights.dtype)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,8 +75,8 @@ class FeedForward:
     kind: str = dataclasses.field(default="feed_forward", init=False)
 
     def __post_init__(self):
-        _validate.check_int("num_inputs", self.num_inputs, minimum=1)
-        _validate.check_int("num_hidden", self.num_hidden, minimum=1)
+        checks.check_int("num_inputs", self.num_inputs, minimum=1)
+        checks.check_int("num_hidden", self.num_hidden, minimum=1)
 
     @property
     def num_weights(self) -> int:
@@ -114,8 +110,8 @@ class FeedForward:
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         w_in, v, b = self._split(weights, jnp)
-        h = _sigmoid(w_in @ obs.astype(weights.dtype))
-        return carry, _sigmoid(jnp.dot(v, h) + jnp.sum(b))
+        h = jax.nn.sigmoid(w_in @ obs.astype(weights.dtype))
+        return carry, jax.nn.sigmoid(jnp.dot(v, h) + jnp.sum(b))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,8 +123,8 @@ class FullyRecurrent:
     kind: str = dataclasses.field(default="fully_recurrent", init=False)
 
     def __post_init__(self):
-        _validate.check_int("num_inputs", self.num_inputs, minimum=1)
-        _validate.check_int("num_units", self.num_units, minimum=1)
+        checks.check_int("num_inputs", self.num_inputs, minimum=1)
+        checks.check_int("num_units", self.num_units, minimum=1)
 
     @property
     def num_weights(self) -> int:
@@ -152,7 +148,7 @@ class FullyRecurrent:
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         w_in, w_rec = self._split(weights)
-        a = _sigmoid(w_in @ obs.astype(weights.dtype) + w_rec @ carry.astype(weights.dtype))
+        a = jax.nn.sigmoid(w_in @ obs.astype(weights.dtype) + w_rec @ carry.astype(weights.dtype))
         return a.astype(carry.dtype), a[0]
 
 
@@ -166,7 +162,7 @@ def for_task(task: Task, reading: str = "one-unit") -> Network:
     weights) and one self-recurrent unit for 1b/2b (4 / 5). ``"hidden-output"``: a hidden unit plus
     an output unit: FF with output bias for 1a/2a (7 / 9), FR with 2 units for 1b/2b (10 / 12).
     """
-    _validate.check_choice("network reading", reading, READINGS)
+    checks.check_choice("network reading", reading, READINGS)
     markov = task.name in ("1a", "2a")
     if reading == "one-unit":
         return SingleLayer(task.obs_size) if markov else FullyRecurrent(task.obs_size, 1)

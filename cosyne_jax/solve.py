@@ -5,9 +5,13 @@ seed is flattened into one batch of lanes for ``physics.episode.run``, whose liv
 then works across seeds, and a finished seed's lanes start already done, so it costs no further
 simulation. The generation loop is a ``lax.while_loop`` that runs while any seed is unfinished;
 ``chunk_generations`` pauses it on the host every K generations (for progress lines and
-checkpoints) with identical results.
+checkpoints) with identical results (``run_chunks``, shared with the experiment runner).
 
-Evaluation counting (``shared/notes/polebalancing.md`` §3): every episode counts, and a run stops at
+The pieces, for callers that compile ahead or checkpoint (``experiments``): a static
+``SolveSpec``, ``prepare(keys, spec, ...) -> Prepared`` (validated inputs and a fresh carry),
+``run_jit(spec, carry, hparams, params, budget, generation_limit)`` and ``result(carry)``.
+
+Evaluation counting (Section 5.3; docs/conventions.md): every episode counts, and a run stops at
 the first solver in evaluation order within its generation. With the damping fitness (Table 4), each
 generation's best network is then tested with the standard 100,000-step episode; that test is not
 counted as an evaluation (as in NEAT's code; the paper does not say).
@@ -24,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import networks
-from physics import _validate, episode
+from physics import cartpole, checks, episode
 from physics import fitness as fitness_lib
 from physics.tasks import Task
 
@@ -35,7 +39,16 @@ GEN_LIMIT = np.iinfo(np.int32).max
 
 @dataclasses.dataclass(frozen=True)
 class SolveSpec:
-    """Everything static about a solve (hashable; one compilation per spec)."""
+    """Everything static about a solve (hashable; one compilation per spec), checked on creation.
+
+    Attributes:
+      strategy: an (init, ask, tell) strategy with ``num_weights`` and ``default_params()``.
+      network: the network spec whose weights the strategy evolves.
+      task: ``physics.tasks.make(...)``.
+      fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
+      damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
+      episode_chunk: control steps per scan chunk between live-lane checks.
+    """
 
     strategy: Any
     network: Any
@@ -43,6 +56,17 @@ class SolveSpec:
     fitness: str = "standard"
     damping_variant: str = "state"
     episode_chunk: int = 64
+
+    def __post_init__(self):
+        checks.check_choice("fitness", self.fitness, FITNESSES)
+        checks.check_choice("damping variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)
+        checks.check_int("episode_chunk", self.episode_chunk, minimum=1)
+        networks.check_matches_task(self.network, self.task)
+        if self.strategy.num_weights != self.network.num_weights:
+            raise ValueError(
+                f"strategy evolves {self.strategy.num_weights} weights, network has "
+                f"{self.network.num_weights}"
+            )
 
     @property
     def standard_config(self) -> episode.EpisodeConfig:
@@ -132,29 +156,19 @@ def per_seed_params(params, num_seeds: int):
 
     Shared constants (pole arrays of shape (N,), scalars) are returned as they are when nothing is
     per seed; as soon as one leaf has a seed axis (pole arrays (S, N), scalars (S,)), every leaf
-    is broadcast to it.
+    is broadcast to it (``physics.cartpole.broadcast``).
     """
-    poles = ("pole_masses", "pole_half_lengths")
-    fields = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
-    per_seed = any(np.ndim(v) == (2 if k in poles else 1) for k, v in fields.items())
-    if not per_seed:
-        return params
-    out = {}
-    for name, value in fields.items():
-        shape = np.shape(value)
-        core = shape[-1:] if name in poles else ()
-        if shape not in (core, (num_seeds, *core)):
-            raise ValueError(
-                f"per-seed params need leading axis {num_seeds} (one per seed): {name} has "
-                f"shape {shape}"
-            )
-        out[name] = jnp.broadcast_to(jnp.asarray(value), (num_seeds, *core))
-    return dataclasses.replace(params, **out)
+    per_seed = cartpole.is_batched(params) or any(
+        np.ndim(getattr(params, f.name)) == 1
+        for f in dataclasses.fields(params)
+        if f.name not in ("pole_masses", "pole_half_lengths")
+    )
+    return cartpole.broadcast(params, num_seeds) if per_seed else params
 
 
 def _lane_params(params, members: int):
     """Per-seed physics (S, ...) -> per-lane (S * P, ...); shared physics is left alone."""
-    if np.ndim(params.pole_masses) == 1:
+    if not cartpole.is_batched(params):
         return params
     return jax.tree.map(lambda x: jnp.repeat(x, members, axis=0), params)
 
@@ -271,42 +285,53 @@ def seed_keys(seed: int, num_seeds: int) -> Array:
     return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_seeds))
 
 
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A solve ready to run: its spec and the validated arguments of ``run_jit``."""
+
+    spec: SolveSpec
+    carry: SolveCarry
+    hparams: Any
+    params: Any
+    budget: Array
+
+    @property
+    def args(self) -> tuple:
+        """(carry, hparams, params, budget): ``run_jit``'s arguments after the spec."""
+        return self.carry, self.hparams, self.params, self.budget
+
+
 def prepare(
     keys: Array,
-    strategy,
-    network,
-    task: Task,
+    spec: SolveSpec,
     *,
-    fitness: str = "standard",
     max_evaluations: int = 100_000,
     hparams=None,
     params=None,
-    damping_variant: str = "state",
-    episode_chunk: int = 64,
     active=None,
-):
-    """Validate the arguments and build (spec, carry, hparams, params, budget) for ``run_jit``.
+) -> Prepared:
+    """Validate the arguments (before any tracing) and build a fresh carry.
 
     ``params`` may carry a leading seed axis (``per_seed_params``) and ``hparams`` too, so one
     compiled run covers a grid of configurations; ``active`` (bool (S,)) marks padding seeds that
     should not run (they start finished, with 0 evaluations).
     """
-    _validate.check_choice("fitness", fitness, FITNESSES)
-    _validate.check_choice("damping variant", damping_variant, fitness_lib.DAMPING_VARIANTS)
-    _validate.check_int("max_evaluations", max_evaluations, minimum=1, maximum=2**31 - 2)
-    networks.check_matches_task(network, task)
-    if strategy.num_weights != network.num_weights:
-        raise ValueError(
-            f"strategy evolves {strategy.num_weights} weights, network has {network.num_weights}"
-        )
+    if not isinstance(spec, SolveSpec):
+        raise TypeError(f"spec must be a SolveSpec, got {type(spec).__name__}")
+    checks.check_int("max_evaluations", max_evaluations, minimum=1, maximum=2**31 - 2)
     keys = jnp.asarray(keys)
     if not jnp.issubdtype(keys.dtype, jax.dtypes.prng_key) or keys.ndim != 1:
         raise ValueError("keys must be a 1-D array of PRNG keys, one per seed (see seed_keys)")
-    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk)
+    if keys.shape[0] < 1:
+        raise ValueError("keys must hold at least one key (one per seed), got 0")
+    strategy = spec.strategy
     default = strategy.default_params()
     hparams = default if hparams is None else hparams
+    if hasattr(strategy, "check_params"):
+        strategy.check_params(hparams)
     hparams = _per_seed(hparams, keys.shape[0], default)
-    params = task.default_params() if params is None else params
+    params = spec.task.default_params() if params is None else params
+    cartpole.check_params(params, num_poles=spec.task.num_poles)
     params = per_seed_params(params, keys.shape[0])
     if active is None:
         active = jnp.ones(keys.shape, bool)
@@ -314,7 +339,27 @@ def prepare(
     if active.shape != keys.shape:
         raise ValueError(f"active must have shape {keys.shape} (one per seed), got {active.shape}")
     carry = init_jit(spec, keys, hparams, active)
-    return spec, carry, hparams, params, jnp.int32(max_evaluations)
+    return Prepared(spec, carry, hparams, params, jnp.int32(max_evaluations))
+
+
+def run_chunks(
+    advance: Callable[[SolveCarry, Array], SolveCarry],
+    carry: SolveCarry,
+    chunk_generations: int,
+    on_chunk: Callable[[SolveCarry], None] | None = None,
+) -> SolveCarry:
+    """Run to the end on the host, K generations per call of ``advance(carry, limit)``.
+
+    ``advance`` is ``run_jit`` (or its compiled executable) with everything but the carry and
+    the generation limit bound; ``on_chunk(carry)`` runs after each call. The result does not
+    depend on K.
+    """
+    k = checks.check_int("chunk_generations", chunk_generations, minimum=1)
+    while bool(jnp.any(~carry.done)):
+        carry = advance(carry, jnp.int32(min(int(carry.loop_count) + k, GEN_LIMIT)))
+        if on_chunk is not None:
+            on_chunk(carry)
+    return carry
 
 
 def solve(
@@ -350,26 +395,14 @@ def solve(
       episode_chunk: control steps per scan chunk between live-lane checks.
       active: bool (S,); False marks padding seeds that do not run.
     """
-    spec, carry, hparams, params, budget = prepare(
-        keys,
-        strategy,
-        network,
-        task,
-        fitness=fitness,
-        max_evaluations=max_evaluations,
-        hparams=hparams,
-        params=params,
-        damping_variant=damping_variant,
-        episode_chunk=episode_chunk,
-        active=active,
+    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk)
+    run = prepare(
+        keys, spec, max_evaluations=max_evaluations, hparams=hparams, params=params, active=active
     )
+    _, hparams, params, budget = run.args
     if chunk_generations is None:
-        carry = run_jit(spec, carry, hparams, params, budget, jnp.int32(GEN_LIMIT))
+        carry = run_jit(spec, *run.args, jnp.int32(GEN_LIMIT))
     else:
-        k = _validate.check_int("chunk_generations", chunk_generations, minimum=1)
-        while bool(jnp.any(~carry.done)):
-            limit = jnp.int32(min(int(carry.loop_count) + k, GEN_LIMIT))
-            carry = run_jit(spec, carry, hparams, params, budget, limit)
-            if progress is not None:
-                progress(carry)
+        advance = lambda c, limit: run_jit(spec, c, hparams, params, budget, limit)
+        carry = run_chunks(advance, run.carry, chunk_generations, progress)
     return result(carry)

@@ -1,20 +1,19 @@
 """The controller file (``best.json``): a network and its task, replayable without our code.
 
-The format is documented in the README ("Controller files"); bump ``VERSION`` on any change.
+The format is documented in docs/controller-format.md; bump ``VERSION`` on any change that is not
+an added field.
 """
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from cosyne_jax import networks
-from experiments.io import write_json_atomic
-from physics import tasks
+from experiments.io import read_json, write_json_atomic
+from physics import cartpole, tasks
 
 FORMAT = "cosyne-jax-controller"
 VERSION = 1
@@ -98,70 +97,112 @@ def save(path, network, weights, task, extra=None, params=None) -> None:
     write_json_atomic(path, to_dict(network, weights, task, extra, params))
 
 
-def load_physics(path):
-    """The physics constants a controller file records (``physics.cartpole.Params``)."""
-    from physics import cartpole
-
-    data = json.loads(Path(path).read_text())
-    try:
-        ph = data["task"]["physics"]
-        return cartpole.Params(
-            pole_masses=np.asarray(ph["pole_masses"], np.float64),
-            pole_half_lengths=np.asarray(ph["pole_half_lengths"], np.float64),
-            cart_mass=float(ph["cart_mass"]),
-            gravity=float(ph["gravity"]),
-            cart_friction=float(ph["cart_friction"]),
-            pole_friction=float(ph["pole_friction"]),
-            tau=float(ph["rk4_step_s"]),
-        )
-    except (KeyError, TypeError) as err:
-        raise ValueError(f"{path}: 'task.physics' is incomplete: missing {err}") from None
+def _get(data, dotted: str, path):
+    """The value at ``a.b.c`` of a controller file, or ValueError naming file and field."""
+    value = data
+    for part in dotted.split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise ValueError(f"{path}: missing field {dotted!r}")
+        value = value[part]
+    return value
 
 
-def load(path) -> tuple[Any, np.ndarray, tasks.Task]:
-    """Read a controller file; raise ValueError naming what is wrong."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"controller file {path} does not exist") from None
-    except json.JSONDecodeError as err:
-        raise ValueError(f"controller file {path} is not JSON: {err}") from None
+def _number(data, dotted: str, path) -> float:
+    value = _get(data, dotted, path)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{path}: field {dotted!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _integer(data, dotted: str, path) -> int:
+    value = _get(data, dotted, path)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{path}: field {dotted!r} must be an integer, got {value!r}")
+    return value
+
+
+def _numbers(data, dotted: str, path, length: int | None = None) -> np.ndarray:
+    value = _get(data, dotted, path)
+    ok = isinstance(value, list) and all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
+    )
+    if not ok or (length is not None and len(value) != length):
+        size = f"{length} " if length is not None else ""
+        raise ValueError(f"{path}: field {dotted!r} must list {size}finite numbers")
+    return np.asarray(value, np.float64)
+
+
+def _read(path) -> dict:
+    data = read_json(path, "controller file")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path}: 'format' must be {FORMAT!r}")
     if data.get("version") != VERSION:
         raise ValueError(
             f"{path}: unsupported 'version' {data.get('version')!r}; expected {VERSION}"
         )
+    return data
+
+
+def load_physics(path):
+    """The physics constants a controller file records (``physics.cartpole.Params``)."""
+    data = _read(path)
+    n = _integer(data, "task.num_poles", path)
     try:
-        t = data["task"]
-        obs = t["observation"]
-        task = tasks.make(
-            t["name"],
-            observation=obs.get("scheme", "g07"),
-            initial_theta=t["initial_state"][2],
-            solve_steps=t["solve_steps"],
-            friction=t.get("physics", {}).get("cart_friction", 0.0005) > 0,
+        return cartpole.check_params(
+            cartpole.Params(
+                pole_masses=_numbers(data, "task.physics.pole_masses", path, n),
+                pole_half_lengths=_numbers(data, "task.physics.pole_half_lengths", path, n),
+                cart_mass=_number(data, "task.physics.cart_mass", path),
+                gravity=_number(data, "task.physics.gravity", path),
+                cart_friction=_number(data, "task.physics.cart_friction", path),
+                pole_friction=_number(data, "task.physics.pole_friction", path),
+                tau=_number(data, "task.physics.rk4_step_s", path),
+            )
         )
-        n = data["network"]
-        kind = n["kind"]
+    except ValueError as err:
+        if str(path) in str(err):
+            raise
+        raise ValueError(f"{path}: task.physics: {err}") from None
+
+
+def load(path) -> tuple[Any, np.ndarray, tasks.Task]:
+    """Read a controller file; raise ValueError naming the file and the field that is wrong."""
+    data = _read(path)
+    name = _get(data, "task.name", path)
+    if name not in tasks.TASKS:
+        raise ValueError(f"{path}: field 'task.name' must be one of {', '.join(tasks.TASKS)}")
+    size = cartpole.state_size(int(name[0]))
+    initial = _numbers(data, "task.initial_state", path, size)
+    scheme = _get(data, "task.observation", path).get("scheme", "g07")
+    friction = _number(data, "task.physics.cart_friction", path) > 0
+    try:
+        task = tasks.make(
+            name,
+            observation=scheme,
+            initial_theta=float(initial[2]),
+            solve_steps=_integer(data, "task.solve_steps", path),
+            friction=friction,
+        )
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{path}: task: {err}") from None
+    kind = _get(data, "network.kind", path)
+    inputs = _integer(data, "network.num_inputs", path)
+    try:
         if kind == "single_layer":
-            net = networks.SingleLayer(n["num_inputs"])
+            net = networks.SingleLayer(inputs)
         elif kind == "feed_forward":
-            net = networks.FeedForward(n["num_inputs"], n["num_hidden"], n["output_bias"])
+            hidden = _integer(data, "network.num_hidden", path)
+            net = networks.FeedForward(
+                inputs, hidden, bool(_get(data, "network.output_bias", path))
+            )
         elif kind == "fully_recurrent":
-            net = networks.FullyRecurrent(n["num_inputs"], n["num_units"])
+            net = networks.FullyRecurrent(inputs, _integer(data, "network.num_units", path))
         else:
             raise ValueError(f"{path}: unknown network 'kind' {kind!r}")
-        flat = n["flat_weights"]
-    except KeyError as err:
-        raise ValueError(f"{path}: missing field {err}") from None
-    if not isinstance(flat, list) or len(flat) != net.num_weights:
-        raise ValueError(f"{path}: 'flat_weights' must list {net.num_weights} numbers")
-    try:
-        w = np.asarray(flat, np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: 'flat_weights' must be numbers") from None
-    if not all(math.isfinite(v) for v in w):
-        raise ValueError(f"{path}: 'flat_weights' must be finite")
-    networks.check_matches_task(net, task)
+        w = _numbers(data, "network.flat_weights", path, net.num_weights)
+        networks.check_matches_task(net, task)
+    except (ValueError, TypeError) as err:
+        if str(path) in str(err):
+            raise
+        raise ValueError(f"{path}: network: {err}") from None
     return net, w, task

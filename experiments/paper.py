@@ -23,10 +23,6 @@ CMA_ES = {
 SUBPOP_SIZE = {"1a": 20, "1b": 20, "2a": 30, "2b": 30}
 
 
-def cosyne_mean(task: str, fitness: str) -> int | None:
-    return COSYNE.get((task, fitness))
-
-
 def mean(method: str, task: str, fitness: str) -> int | None:
     """The paper's mean evaluations for a method on a row, where it reports one."""
     if method == "cosyne":

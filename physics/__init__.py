@@ -1,15 +1,36 @@
 """physics: the pole-balancing world of Gomez et al. (2008), Section 5.3 and Appendix A.
 
-Modules: ``cartpole`` (dynamics), ``tasks`` (1a/1b/2a/2b), ``fitness``, ``episode`` (batched,
-early-exiting, compacting runner), ``generalization`` (Gruau's 625-start test), ``env``
-(gymnax-style environment), ``xla_cpu`` (the one XLA setting the CPU path wants, applied here at
-import, before JAX starts its backend). Knows nothing of networks or evolution.
+Modules: ``cartpole`` (dynamics), ``tasks`` (1a/1b/2a/2b and their decision step), ``fitness``,
+``episode`` (batched, early-exiting runner), ``compaction`` (its live-lane engines),
+``generalization`` (Gruau's 625-start test), ``env`` (gymnax-style environment), ``checks``
+(argument checks before tracing, shared by every layer), ``xla_cpu`` (the one XLA setting the
+CPU path wants, applied here at import, before JAX starts its backend). Knows nothing of
+networks or evolution.
 """
 
 from physics import xla_cpu
 
 xla_cpu.apply()
 
-from physics import cartpole, env, episode, fitness, generalization, tasks  # noqa: E402
+from physics import (  # noqa: E402
+    cartpole,
+    checks,
+    compaction,
+    env,
+    episode,
+    fitness,
+    generalization,
+    tasks,
+)
 
-__all__ = ["cartpole", "env", "episode", "fitness", "generalization", "tasks", "xla_cpu"]
+__all__ = [
+    "cartpole",
+    "checks",
+    "compaction",
+    "env",
+    "episode",
+    "fitness",
+    "generalization",
+    "tasks",
+    "xla_cpu",
+]

@@ -1,7 +1,7 @@
 """N unjointed poles on a cart: the equations of motion of the paper's Appendix A.
 
 Gomez, Schmidhuber & Miikkulainen (2008), Appendix A, with the sign and friction conventions of the
-authors' own code of the period (see ``shared/notes/polebalancing.md`` §1):
+authors' own code of the period (Gomez's 2007 CoSyNE release, "G07"; docs/conventions.md):
 
     x_dd   = (F - mu_c sgn(x_d) + sum_i Ft_i) / (M + sum_i mt_i)
     th_dd_i = -3 / (4 l_i) (x_dd cos th_i + g sin th_i + mu_p th_d_i / (m_i l_i))
@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import _validate
+from physics import checks
 
 Array = jax.Array
 
@@ -32,9 +32,12 @@ Array = jax.Array
 class Params:
     """Traced physics constants (a pytree: ``jax.vmap`` over it for sweeps).
 
-    Pole quantities are arrays of shape (N,), N the number of poles. Derived quantities (effective
-    masses, m_i l_i) are computed inside the derivative, so
-    ``params.replace(pole_half_lengths=...)`` stays consistent.
+    Pole quantities are arrays of shape (N,), N the number of poles, or (B, N) with every scalar
+    (B,) for per-lane constants (``broadcast``). Derived quantities (effective masses, m_i l_i)
+    are computed inside the derivative, so ``params.replace(pole_half_lengths=...)`` stays
+    consistent. The constructor does not check values (JAX rebuilds the pytree with zeros,
+    tracers or cotangents in ``tree.map``, ``vmap`` and ``grad``); ``single_pole``,
+    ``double_pole``, ``replace`` and every entry point that simulates call ``check_params``.
     """
 
     pole_masses: Array
@@ -45,28 +48,13 @@ class Params:
     pole_friction: float | Array = 0.000002
     tau: float | Array = 0.01
 
-    def __post_init__(self):
-        for name in ("pole_masses", "pole_half_lengths", "cart_mass", "tau"):
-            _validate.check_positive(name, getattr(self, name))
-        for name in ("cart_friction", "pole_friction"):
-            _validate.check_nonnegative(name, getattr(self, name))
-        _validate.check_finite("gravity", self.gravity)
-        if (
-            _validate.is_concrete(self.pole_masses)
-            and _validate.is_concrete(self.pole_half_lengths)
-            and np.shape(self.pole_masses) != np.shape(self.pole_half_lengths)
-        ):
-            raise ValueError(
-                "pole_masses and pole_half_lengths must have the same shape (N,), got "
-                f"{np.shape(self.pole_masses)} and {np.shape(self.pole_half_lengths)}"
-            )
-
     @property
     def num_poles(self) -> int:
         return int(np.shape(self.pole_masses)[-1])
 
     def replace(self, **changes) -> Params:
-        return dataclasses.replace(self, **changes)
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
 
 
 jax.tree_util.register_dataclass(
@@ -76,16 +64,78 @@ jax.tree_util.register_dataclass(
 )
 
 
+_POSITIVE = ("pole_masses", "pole_half_lengths", "cart_mass", "tau")
+_NONNEGATIVE = ("cart_friction", "pole_friction")
+# Beyond these the float32 dynamics overflow or lose all precision (1e308 friction: inf forces).
+_MAGNITUDE = 1e6
+
+
+def check_params(params: Params, num_poles: int | None = None) -> Params:
+    """Raise naming the field unless every concrete constant is finite and in its range.
+
+    Masses, half lengths and the RK4 step must be > 0, frictions >= 0, gravity finite, every
+    magnitude below 1e6 (float32 overflows beyond); both pole arrays must have N entries, each
+    shared (N,) or per lane (B, N). Tracers are not checked. Returns `params`.
+    """
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be physics.cartpole.Params, got {type(params).__name__}")
+    for name in _POSITIVE:
+        checks.check_positive(name, getattr(params, name))
+    for name in _NONNEGATIVE:
+        checks.check_nonnegative(name, getattr(params, name))
+    checks.check_finite("gravity", params.gravity)
+    for f in dataclasses.fields(Params):
+        value = getattr(params, f.name)
+        if checks.is_concrete(value) and np.any(np.abs(np.asarray(value, float)) >= _MAGNITUDE):
+            raise ValueError(
+                f"{f.name} must be below {_MAGNITUDE:g} in magnitude, got "
+                f"{np.asarray(value).tolist()}"
+            )
+    shapes = np.shape(params.pole_masses), np.shape(params.pole_half_lengths)
+    if shapes[0][-1:] != shapes[1][-1:] or any(len(s) not in (1, 2) for s in shapes):
+        raise ValueError(
+            "pole_masses and pole_half_lengths must have the same shape, (N,) or (B, N) for "
+            f"per-lane constants, got {shapes[0]} and {shapes[1]}"
+        )
+    if num_poles is not None and params.num_poles != num_poles:
+        raise ValueError(f"params has {params.num_poles} pole(s), the task needs {num_poles}")
+    return params
+
+
 def single_pole(**overrides) -> Params:
     """The paper's one-pole system: 0.1 kg pole of half length 0.5 m, with G07's friction."""
     base = dict(pole_masses=np.array([0.1]), pole_half_lengths=np.array([0.5]))
-    return Params(**{**base, **overrides})
+    return check_params(Params(**{**base, **overrides}))
 
 
 def double_pole(**overrides) -> Params:
     """The paper's two-pole system: poles 0.1 kg / 0.5 m and 0.01 kg / 0.05 m (half lengths)."""
     base = dict(pole_masses=np.array([0.1, 0.01]), pole_half_lengths=np.array([0.5, 0.05]))
-    return Params(**{**base, **overrides})
+    return check_params(Params(**{**base, **overrides}))
+
+
+def is_batched(params: Params) -> bool:
+    """True when the constants carry a leading lane (or seed) axis: a pole array of shape (B, N)."""
+    return np.ndim(params.pole_masses) == 2 or np.ndim(params.pole_half_lengths) == 2
+
+
+def broadcast(params: Params, batch: int) -> Params:
+    """Every constant with leading axis `batch`: pole arrays (batch, N), scalars (batch,).
+
+    Shared constants are repeated; constants that already have the axis are kept. Raises if a
+    leaf has another leading length.
+    """
+
+    def leaf(name):
+        x = jnp.asarray(getattr(params, name))
+        core = 1 if name in ("pole_masses", "pole_half_lengths") else 0
+        if x.ndim not in (core, core + 1) or (x.ndim == core + 1 and x.shape[0] != batch):
+            raise ValueError(
+                f"per-lane or per-seed params need leading axis {batch}: {name} has shape {x.shape}"
+            )
+        return jnp.broadcast_to(x, (batch, *x.shape[x.ndim - core :]))
+
+    return Params(**{f.name: leaf(f.name) for f in dataclasses.fields(Params)})
 
 
 def state_size(num_poles: int) -> int:
@@ -93,6 +143,7 @@ def state_size(num_poles: int) -> int:
 
 
 def _check_state(params: Params, state: Array) -> None:
+    checks.check_float_array("state", state)
     n = params.num_poles
     if np.ndim(state) != 1 or np.shape(state)[0] != state_size(n):
         raise ValueError(
@@ -152,11 +203,12 @@ def step(params: Params, state: Array, force: Array) -> Array:
     Returns:
       the next state, same shape and dtype as `state`.
     """
+    check_params(params)
     state = jnp.asarray(state)
     _check_state(params, state)
     if np.ndim(force) != 0:
         raise ValueError(f"force must be a scalar, got shape {np.shape(force)}; vmap for batches")
-    _validate.check_finite("force", force)
+    checks.check_finite("force", force)
     return decision(params, state, jnp.asarray(force, state.dtype))
 
 
@@ -173,11 +225,12 @@ def decision(params: Params, state: Array, force: Array) -> Array:
 
 def rollout(params: Params, state: Array, forces: Array) -> Array:
     """Apply `forces` (shape (T,)) in turn from `state`; returns the T next states, shape (T, S)."""
+    check_params(params)
     state = jnp.asarray(state)
     _check_state(params, state)
     if np.ndim(forces) != 1:
         raise ValueError(f"forces must have shape (T,), got {np.shape(forces)}")
-    _validate.check_finite("forces", forces)
+    checks.check_finite("forces", forces)
 
     def body(s, f):
         s = step(params, s, f)

@@ -4,7 +4,8 @@
 ``obs, state = env.reset(key, params)`` and
 ``obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)``.
 The action is the controller's logistic output y in [0, 1], mapped to a force by the task's rule
-(F = 20 (y - 0.5), |F| >= 10/256 N), so an episode here scores what ``physics.episode`` scores:
+(``Task.transition``: y bounded to [0, 1], F = 20 (y - 0.5), |F| >= 10/256 N, a non-finite y
+fails), the same step as ``physics.episode``'s, so an episode here scores what it scores:
 reward 1 for each decision after which the system is still in bounds. The paper's tasks are
 deterministic; the key is accepted for interface compatibility and unused.
 """
@@ -60,11 +61,7 @@ class PoleBalancing:
     ) -> tuple[Array, EnvState, Array, Array, Array, dict]:
         del key
         params = self.default_params if params is None else params
-        y = jnp.asarray(action, state.physics.dtype).reshape(())
-        force = self.task.output_to_force(y)
-        safe = jnp.where(jnp.isfinite(force), force, 0.0)
-        nxt = cartpole.decision(params, state.physics, safe)
-        ok = self.task.in_bounds(nxt) & jnp.isfinite(force)
+        nxt, ok, force = self.task.transition(params, state.physics, action)
         time = state.time + 1
         cap = self.task.solve_steps if self.max_steps is None else self.max_steps
         new = EnvState(nxt, time)

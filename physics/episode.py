@@ -1,25 +1,19 @@
-"""Batched episodes that stop early and whose cost follows the live lanes.
+"""Batched episodes that stop early and whose cost follows the live lanes (Section 5.3).
 
 A policy is any function ``policy(policy_params, carry, observation) -> (carry, output)`` for one
-controller, ``output`` a scalar in (0, 1) that the task maps to a force (Section 5.3). ``run``
-simulates one flat batch of B lanes (callers flatten seeds x members into it) until every lane has
-failed or reached the cap:
+controller, ``output`` the logistic unit's y in [0, 1] that the task maps to a force
+(``Task.transition``: the one rule for every path that simulates a decision). ``run`` simulates
+one flat batch of B lanes (callers flatten seeds x members into it) until every lane has failed
+or reached the cap: a ``lax.while_loop`` over fixed-length ``lax.scan`` chunks, the live lanes
+compacted between chunks (``physics.compaction``), so one lane balancing 100,000 steps in a batch
+of 2,048 costs about as much as that lane alone.
 
-* the time loop is a ``lax.while_loop`` over fixed-length ``lax.scan`` chunks;
-* between chunks the live lanes are compacted, so one lane balancing 100,000 steps in a batch of
-  2,048 costs about as much as that lane alone. Two ways, one choice per backend
-  (``EpisodeConfig.compaction``): on an accelerator the live lanes are gathered into the smallest
-  of a few static power-of-two batch sizes ("buckets": one wide batch, one compiled copy of the
-  dynamics per size); on the CPU they are packed first and simulated in groups of 16, 4 or 1
-  lanes ("groups": three copies of the dynamics whatever the batch, so a solve compiles in about
-  half the time, and runs no slower, because a CPU step costs nearly the same per lane at 16
-  lanes as at 1,024). A CPU batch wider than ``group_batch`` (a sweep's) first runs as wide
-  batches halving with the live lanes, where XLA spreads a step over the cores, and goes to
-  groups below ``group_batch`` live lanes. Either way the index is a ``lax.switch`` operand,
-  never vmapped.
-
-A non-finite state or output fails the lane at that step; it never crashes or poisons the batch.
 Only per-lane statistics come back; ``trajectory`` records one episode when it is wanted.
+
+``run`` is not jitted itself: call it under ``jax.jit`` (with the policy, task and config closed
+over or static), or every call traces and compiles again::
+
+    run = jax.jit(lambda w, c: episode.run(net.apply, w, c, task, params, config))
 """
 
 from __future__ import annotations
@@ -32,15 +26,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import _validate, cartpole, xla_cpu
+from physics import cartpole, checks, compaction
 from physics.tasks import SOLVE_STEPS, Task
 
 Array = jax.Array
 Policy = Callable[[Any, Any, Array], tuple[Any, Array]]
 
 JIGGLE_MODES = ("none", "state", "observation")
-COMPACTIONS = ("auto", "buckets", "groups")
-GROUP_OVERHEAD = 1  # a group step's fixed cost, in lane steps ("groups" compaction, measured)
+COMPACTIONS = compaction.COMPACTIONS
 JIGGLE_WINDOW = 100  # Gruau et al.'s damping term looks at the last 100 steps
 
 
@@ -56,14 +49,14 @@ class EpisodeConfig:
         ``"observation"`` (sum of |first four inputs| before each decision, G07's variant).
       min_bucket: the smallest compacted batch size.
       bucket_factor: ratio between successive compacted batch sizes (a power of two >= 2).
-      compact: gather live lanes into smaller batches after each chunk (off: plain early exit).
-      compaction: how live lanes are gathered: ``"buckets"`` (the live lanes as one batch of the
+      compaction: how live lanes are gathered after each chunk (``physics.compaction``):
+        ``"buckets"`` (the live lanes as one batch of the
         smallest of a few static sizes, ``min_bucket`` and ``bucket_factor``: wide batches for an
         accelerator, one compiled copy of the dynamics per size), ``"groups"`` (the live lanes
         packed first and simulated a group of ``group_sizes[i]`` lanes at a time: a few copies
         whatever the batch, for the CPU, where a step costs about the same per lane at any
-        width above a few lanes), or ``"auto"`` (groups on the CPU backend when
-        ``physics.xla_cpu`` is in effect, else buckets).
+        width above a few lanes), ``"none"`` (no compaction: plain early exit), or ``"auto"``
+        (groups on the CPU backend when ``physics.xla_cpu`` is in effect, else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
       group_batch: with ``"groups"``, a batch of more lanes first runs as wide batches while
@@ -79,20 +72,19 @@ class EpisodeConfig:
     jiggle: str = "none"
     min_bucket: int = 1
     bucket_factor: int = 4
-    compact: bool = True
     unroll: int = 1
     compaction: str = "auto"
     group_sizes: tuple[int, ...] = (16, 4, 1)
     group_batch: int = 2048
 
     def __post_init__(self):
-        _validate.check_int("max_steps", self.max_steps, minimum=1)
-        _validate.check_int("chunk", self.chunk, minimum=1)
-        _validate.check_int("min_bucket", self.min_bucket, minimum=1)
-        _validate.check_int("bucket_factor", self.bucket_factor, minimum=2)
-        _validate.check_choice("jiggle", self.jiggle, JIGGLE_MODES)
-        _validate.check_int("unroll", self.unroll, minimum=1)
-        _validate.check_choice("compaction", self.compaction, COMPACTIONS)
+        checks.check_int("max_steps", self.max_steps, minimum=1)
+        checks.check_int("chunk", self.chunk, minimum=1)
+        checks.check_int("min_bucket", self.min_bucket, minimum=1)
+        checks.check_int("bucket_factor", self.bucket_factor, minimum=2)
+        checks.check_choice("jiggle", self.jiggle, JIGGLE_MODES)
+        checks.check_int("unroll", self.unroll, minimum=1)
+        checks.check_choice("compaction", self.compaction, COMPACTIONS)
         sizes = self.group_sizes
         if (
             not isinstance(sizes, tuple)
@@ -105,7 +97,7 @@ class EpisodeConfig:
                 "group_sizes must be a non-empty tuple of distinct positive ints, widest first, "
                 f"each dividing the first, got {sizes!r}"
             )
-        _validate.check_int("group_batch", self.group_batch, minimum=1)
+        checks.check_int("group_batch", self.group_batch, minimum=1)
         if self.group_batch < sizes[0]:
             raise ValueError(
                 f"group_batch ({self.group_batch}) must be at least the widest group size "
@@ -138,30 +130,13 @@ jax.tree_util.register_dataclass(
 )
 
 
-def bucket_sizes(batch: int, min_bucket: int, factor: int = 2) -> tuple[int, ...]:
-    """Static batch sizes live lanes are compacted into: B, then powers of `factor` below it."""
-    sizes = [batch]
-    size = 1
-    while size * factor < batch:
-        size *= factor
-    while size >= min_bucket:
-        if size < sizes[-1]:
-            sizes.append(size)
-        size //= factor
-    return tuple(sizes)
-
-
 def _lane_step(policy, task, config, shared_params, lane, _):
     """One decision for one lane; a lane that is done is carried through unchanged."""
     state, carry = lane["state"], lane["carry"]
     params = lane["params"] if shared_params is None else shared_params
     obs = task.observe(state)
     new_carry, y = policy(lane["policy_params"], carry, obs)
-    y = jnp.asarray(y, state.dtype).reshape(())
-    force = task.output_to_force(y)
-    safe_force = jnp.where(jnp.isfinite(force), force, 0.0)
-    nxt = cartpole.decision(params, state, safe_force)
-    ok = task.in_bounds(nxt) & jnp.isfinite(y)
+    nxt, ok, _ = task.transition(params, state, y)
     live = ~lane["done"]
     advance = live & ok
     out = dict(lane)
@@ -182,16 +157,6 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     return out, None
 
 
-def resolve_compaction(config: EpisodeConfig) -> str:
-    """``"buckets"`` or ``"groups"``: what ``run`` does with this config here."""
-    if config.compaction != "auto":
-        return config.compaction
-    # Groups pay only where XLA compiles a group's chunk loop whole (physics.xla_cpu); without
-    # that setting they run about 3x slower than buckets.
-    cpu = jax.default_backend() == "cpu"
-    return "groups" if cpu and xla_cpu.in_effect() else "buckets"
-
-
 def _chunk(policy, task, config, shared_params, lanes):
     """Run `config.chunk` decisions on a batch of lanes (vmapped over lanes)."""
 
@@ -200,116 +165,6 @@ def _chunk(policy, task, config, shared_params, lanes):
         return jax.lax.scan(step, lane, None, length=config.chunk, unroll=config.unroll)[0]
 
     return jax.vmap(one)(lanes)
-
-
-def _live(ln):
-    return jnp.sum(~ln["done"]).astype(jnp.int32)
-
-
-def _run_buckets(chunk, lanes, sizes, last=None):
-    """Run to the end, live lanes gathered into the smallest static size that holds them.
-
-    ``last``, if given, runs the lanes of the smallest size to the end in its own way.
-    """
-    batch = sizes[0]
-    size_arr = jnp.asarray(sizes, jnp.int32)
-
-    def branch(i):
-        k = sizes[i]
-        floor = sizes[i + 1] if i + 1 < len(sizes) else 0
-
-        def keep_going(ln):
-            # Stay in this bucket until its lanes would fit the next smaller one.
-            n_live = _live(ln)
-            return (n_live > 0) & (n_live > floor)
-
-        def run_bucket(ln):
-            if last is not None and i == len(sizes) - 1:
-                return last(ln)
-            return jax.lax.while_loop(keep_going, chunk, ln)
-
-        if k == batch:
-            return run_bucket
-
-        def compacted(ln):
-            sel = jnp.argsort(ln["done"], stable=True)[:k]  # live lanes first
-            sub = run_bucket(jax.tree.map(lambda x: x[sel], ln))
-            return jax.tree.map(lambda x, s: x.at[sel].set(s), ln, sub)
-
-        return compacted
-
-    branches = [branch(i) for i in range(len(sizes))]
-
-    def body(ln):
-        if len(branches) == 1:
-            return branches[0](ln)
-        index = jnp.sum(size_arr >= _live(ln)) - 1  # smallest bucket holding every live lane
-        return jax.lax.switch(index, branches, ln)
-
-    return jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
-
-
-def _run_groups(chunk, lanes, batch, widths):
-    """Run to the end, live lanes packed first and simulated in groups of a few static widths.
-
-    The lanes are padded to whole groups of the widest width (padding lanes are done from the
-    start) and carry their original index. After each repacking the width of least estimated
-    cost is chosen, and chunks run over the first ceil(live / width) groups until the live lanes
-    would fit one group fewer (or, with fewer live lanes than the widest group, until one more
-    lane finishes). The dynamics are compiled once per width, whatever the batch.
-    """
-    widest = widths[0]
-    padded = -(-batch // widest) * widest
-
-    def pad(x, fill):
-        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
-        return jnp.concatenate([x, extra]) if padded > batch else x
-
-    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
-    lanes["done"] = pad(lanes["done"][:batch], True)
-    lanes["index"] = jnp.arange(padded, dtype=jnp.int32)
-    width_arr = jnp.asarray(widths, jnp.int32)
-
-    def branch(width):
-        def run_width(ln):
-            n_live = _live(ln)
-            needed = (n_live + width - 1) // width
-            # Repack once one group fewer would do; below one widest group, at every finished
-            # lane (a narrower width may then be cheaper; few lanes are left to finish).
-            floor = jnp.where(n_live > widest, (needed - 1) * width, n_live - 1)
-
-            def one_group(g, ln):
-                start = g * width
-                sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
-                sub = chunk(sub)
-                return jax.tree.map(
-                    lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
-                )
-
-            return jax.lax.while_loop(
-                lambda ln: _live(ln) > floor,
-                lambda ln: jax.lax.fori_loop(0, needed, one_group, ln),
-                ln,
-            )
-
-        return run_width
-
-    branches = [branch(w) for w in widths]
-
-    def repack(ln):
-        order = jnp.argsort(ln["done"], stable=True)  # live lanes first
-        ln = jax.tree.map(lambda x: x[order], ln)
-        if len(branches) == 1:
-            return branches[0](ln)
-        # The width with the least estimated cost: a group step costs about GROUP_OVERHEAD + w
-        # lane steps (measured on the CPU, 2b network: 0.15 us + 0.15 us per lane).
-        groups = (_live(ln) + width_arr - 1) // width_arr
-        index = jnp.argmin(groups * (GROUP_OVERHEAD + width_arr))
-        return jax.lax.switch(index, branches, ln)
-
-    lanes = jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), repack, lanes)
-    inverse = jnp.argsort(lanes.pop("index"))
-    return jax.tree.map(lambda x: x[inverse][:batch], lanes)
 
 
 def run(
@@ -349,10 +204,7 @@ def run(
         raise ValueError(f"every carry leaf needs the leading batch axis B = {batch}")
     if not isinstance(task, Task):
         raise TypeError(f"task must be a physics.tasks.Task, got {type(task).__name__}")
-    if params.num_poles != task.num_poles:
-        raise ValueError(
-            f"params has {params.num_poles} pole(s), task {task.name} needs {task.num_poles}"
-        )
+    cartpole.check_params(params, num_poles=task.num_poles)
     size = task.state_size
     if initial_state is None:
         dtype = jnp.zeros((), dtype).dtype
@@ -365,11 +217,10 @@ def run(
             )
         if not jnp.issubdtype(state0.dtype, jnp.floating):
             state0 = state0.astype(jnp.zeros((), dtype).dtype)
+        checks.check_finite("initial_state", state0)
         state0 = jnp.broadcast_to(state0, (batch, size))
     float_dtype = state0.dtype
-    shared = np.ndim(params.pole_masses) == 1
-    if not shared and np.shape(params.pole_masses)[0] != batch:
-        raise ValueError(f"per-lane params need leading axis B = {batch}")
+    shared = not cartpole.is_batched(params)
     act = jnp.ones((batch,), bool) if active is None else jnp.asarray(active, bool)
     if act.shape != (batch,):
         raise ValueError(f"active must have shape ({batch},), got {act.shape}")
@@ -383,33 +234,14 @@ def run(
         done=~act,
     )
     if not shared:
-        # Scalar constants may be shared or per lane; give every leaf the lane axis.
-        lanes["params"] = jax.tree.map(
-            lambda x: (
-                jnp.broadcast_to(x, (batch, *np.shape(x)[1:]))
-                if np.ndim(x)
-                else jnp.broadcast_to(x, (batch,))
-            ),
-            params,
-        )
+        lanes["params"] = cartpole.broadcast(params, batch)
     if config.jiggle != "none":
         lanes["window"] = jnp.zeros((batch, JIGGLE_WINDOW), float_dtype)
         lanes["recorded"] = jnp.zeros((batch,), jnp.int32)
     shared_params = params if shared else None
     chunk = lambda sub: _chunk(policy, task, config, shared_params, sub)
 
-    mode = resolve_compaction(config)
-    if not config.compact:
-        lanes = _run_buckets(chunk, lanes, (batch,))
-    elif mode == "groups" and batch > config.group_batch:
-        sizes = bucket_sizes(batch, config.group_batch, 2)
-        grouped = lambda ln: _run_groups(chunk, ln, sizes[-1], config.group_sizes)
-        lanes = _run_buckets(chunk, lanes, sizes, grouped)
-    elif mode == "groups":
-        lanes = _run_groups(chunk, lanes, batch, config.group_sizes)
-    else:
-        sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)
-        lanes = _run_buckets(chunk, lanes, sizes)
+    lanes = compaction.run_to_end(chunk, lanes, batch, config)
     if config.jiggle != "none":
         jiggle, recorded = jnp.sum(lanes["window"], axis=-1), lanes["recorded"]
     else:
@@ -434,7 +266,8 @@ def trajectory(
     ``alive`` (steps,): True where the state after that decision was in bounds and every earlier
     one was too. After a failure the state is held.
     """
-    steps = _validate.check_int("steps", steps, minimum=1)
+    steps = checks.check_int("steps", steps, minimum=1)
+    cartpole.check_params(params, num_poles=task.num_poles)
     s0 = (
         task.initial_state(jnp.zeros((), dtype).dtype)
         if initial_state is None
@@ -445,12 +278,9 @@ def trajectory(
 
     def body(c, _):
         state, pc, alive = c
-        obs = task.observe(state)
-        new_pc, y = policy(policy_params, pc, obs)
-        force = task.output_to_force(jnp.asarray(y, state.dtype).reshape(()))
-        safe = jnp.where(jnp.isfinite(force), force, 0.0)
-        nxt = cartpole.decision(params, state, safe)
-        ok = alive & task.in_bounds(nxt) & jnp.isfinite(force)
+        new_pc, y = policy(policy_params, pc, task.observe(state))
+        nxt, ok, force = task.transition(params, state, y)
+        ok = alive & ok
         state = jnp.where(ok, nxt, state)
         pc = jax.tree.map(lambda a, b: jnp.where(ok, a, b), new_pc, pc)
         return (state, pc, ok), (state, force, ok)

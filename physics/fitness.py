@@ -5,7 +5,7 @@
 * ``damping``: Gruau, Whitley & Pyeatt (1996)'s fitness for task 2b, 0.1 f1 + 0.9 f2 over a
   1,000-step episode, where f1 = t / 1000 and f2 = 0.75 / (sum of the last 100 "jiggle" terms)
   once t >= 100 (0 before). The paper's written sum has 101 terms; every code uses 100, and so do we
-  (``shared/notes/polebalancing.md`` §3.1).
+  (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from physics import _validate
+from physics import checks
 from physics.episode import JIGGLE_WINDOW, EpisodeConfig, EpisodeStats
 
 Array = jax.Array
@@ -36,7 +36,7 @@ def damping(stats: EpisodeStats, variant: str = "state") -> Array:
     (G07): t counts decisions made, failing one included, and the terms are the first four network
     inputs before each decision.
     """
-    _validate.check_choice("damping variant", variant, DAMPING_VARIANTS)
+    checks.check_choice("damping variant", variant, DAMPING_VARIANTS)
     t = stats.balanced if variant == "state" else stats.balanced + stats.failed.astype(jnp.int32)
     t = t.astype(jnp.float32)
     f1 = t / DAMPING_STEPS
@@ -48,5 +48,5 @@ def damping(stats: EpisodeStats, variant: str = "state") -> Array:
 
 def damping_config(variant: str = "state", **overrides) -> EpisodeConfig:
     """The episode settings the damping fitness needs (1,000 steps, jiggle recorded)."""
-    _validate.check_choice("damping variant", variant, DAMPING_VARIANTS)
+    checks.check_choice("damping variant", variant, DAMPING_VARIANTS)
     return EpisodeConfig(**{"max_steps": DAMPING_STEPS, "jiggle": variant, **overrides})

@@ -1,7 +1,7 @@
 """Gruau, Whitley & Pyeatt (1996)'s generalization test, as Stanley's NEAT code runs it.
 
 Not part of the CoSyNE paper's tables; it is the classic robustness check of a 2b solution
-(``shared/notes/polebalancing.md`` §3.2). Each of x, x_dot, theta_1, theta_1_dot takes the five
+(docs/conventions.md). Each of x, x_dot, theta_1, theta_1_dot takes the five
 values v in {0.05, 0.25, 0.5, 0.75, 0.95} of its range (5^4 = 625 starts, short pole vertical):
 
     x0 = 4.32 v - 2.16,  x_dot0 = 2.70 v - 1.35,

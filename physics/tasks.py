@@ -2,8 +2,10 @@
 
 Each task fixes which state variables the controller sees and how they are scaled to [-1, 1], the
 bias input, the failure test, the initial state, how a logistic output becomes a force, and the
-100,000-step solve criterion. Values follow the authors' CoSyNE-era code ("G07" in
-``shared/notes/polebalancing.md`` §1-2); the older ESP code's scaling is one switch away.
+100,000-step solve criterion, and ``Task.transition``: the one decision step (output to force,
+dynamics, failure test) that the episode runner, ``episode.trajectory`` and the environment all
+use. Values follow the authors' CoSyNE-era code (Gomez's 2007 release, "G07"; see
+docs/conventions.md); the older ESP code's scaling is one switch away.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import _validate, cartpole
+from physics import cartpole, checks
 
 Array = jax.Array
 
@@ -118,13 +120,29 @@ class Task:
     def output_to_force(self, y: Array) -> Array:
         """Logistic output y in (0, 1) to a force: F = 20 (y - 0.5), |F| >= 10/256 N.
 
-        F = 0 maps to +10/256 N (G07). A NaN output stays NaN here; the episode runner counts it
-        as a failure at that step.
+        F = 0 maps to +10/256 N (G07). A NaN output stays NaN here; ``transition`` is where
+        outputs are bounded and non-finite ones fail.
         """
         f = (y - 0.5) * (2.0 * self.force_mag)
         lo = jnp.asarray(self.min_force, f.dtype)
         f = jnp.where((f >= 0) & (f < lo), lo, f)
         return jnp.where((f < 0) & (f > -lo), -lo, f)
+
+    def transition(self, params: cartpole.Params, state: Array, y: Array) -> tuple[Array, ...]:
+        """One decision: controller output y -> (next state, ok, force).
+
+        The rule, the same wherever a decision is simulated: a non-finite y fails at this step
+        (ok False, force NaN); a finite y is bounded to the action range [0, 1] (a logistic
+        unit's output always lies there) and mapped by ``output_to_force``; the force is held for
+        two RK4 steps; ok is False if the next state is out of bounds or not finite. Callers hold
+        the state of a lane that is not ok.
+        """
+        y = jnp.asarray(y, state.dtype).reshape(())
+        finite = jnp.isfinite(y)
+        force = self.output_to_force(jnp.clip(jnp.where(finite, y, 0.5), 0.0, 1.0))
+        nxt = cartpole.decision(params, state, force)
+        ok = finite & self.in_bounds(nxt)
+        return nxt, ok, jnp.where(finite, force, jnp.nan)
 
 
 def make(
@@ -145,10 +163,10 @@ def make(
       initial_theta: theta_1 at the start, rad (0.07 in NEAT's and Shark's code).
       solve_steps: decisions a network must survive to solve the task.
     """
-    _validate.check_choice("task", name, TASKS)
-    _validate.check_choice("observation", observation, OBSERVATIONS)
-    _validate.check_finite("initial_theta", initial_theta)
-    _validate.check_int("solve_steps", solve_steps, minimum=1)
+    checks.check_choice("task", name, TASKS)
+    checks.check_choice("observation", observation, OBSERVATIONS)
+    checks.check_finite("initial_theta", initial_theta)
+    checks.check_int("solve_steps", solve_steps, minimum=1)
     pairs, bias = _OBS[observation][name]
     num_poles = int(name[0])
     limit = ONE_POLE_ANGLE if num_poles == 1 else TWO_POLE_ANGLE

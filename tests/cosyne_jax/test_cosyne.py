@@ -96,7 +96,7 @@ def test_nan_fitness_is_worst():
 
 
 def test_paper_loop_replaces_least_fit():
-    s = strategy(loop="paper")
+    s = strategy(loop="algorithm2")
     hp = s.default_params().replace(mutation_rate=0.0)
     st = s.init(jax.random.key(0), hp)
     assert st.population.shape == (20, 12) and bool(st.evaluate.all())
@@ -110,7 +110,7 @@ def test_paper_loop_replaces_least_fit():
 @pytest.mark.parametrize("mode", ["restart", "burst"])
 def test_stagnation_resets_population(mode):
     s = strategy(stagnation=mode)
-    hp = s.default_params().replace(stagnation=3)
+    hp = s.default_params().replace(stagnation_gens=3)
     st = s.init(jax.random.key(0), hp)
     tell = jax.jit(s.tell)
     for g in range(4):
@@ -173,12 +173,28 @@ def test_bad_config(kwargs, match):
         (dict(mutation_rate=1.5), "mutation_rate"),
         (dict(cauchy_scale=0.0), "cauchy_scale"),
         (dict(init_range=-1.0), "init_range"),
-        (dict(stagnation=0), "stagnation"),
+        (dict(stagnation_gens=0), "stagnation_gens"),
     ],
 )
 def test_bad_hparams(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        cosyne.CosyneParams(**kwargs)
+        cosyne.CosyneParams().replace(**kwargs)
+    with pytest.raises(ValueError, match=match):
+        cosyne.check_params(cosyne.CosyneParams(**kwargs))
+
+
+def test_fractional_stagnation_gens_is_refused():
+    with pytest.raises(ValueError, match="stagnation_gens must be a whole number"):
+        cosyne.CosyneParams().replace(stagnation_gens=2.5)
+
+
+def test_hparams_survive_tree_map_and_vmap():
+    # The constructor runs on every unflatten: it must accept zeros, tracers and batches.
+    zeros = jax.tree.map(jnp.zeros_like, cosyne.CosyneParams())
+    assert float(zeros.cauchy_scale) == 0.0
+    hp = jax.tree.map(lambda x: jnp.full((3,), x), cosyne.CosyneParams())
+    doubled = jax.vmap(lambda h: h.replace(cauchy_scale=2 * h.cauchy_scale))(hp)
+    np.testing.assert_allclose(doubled.cauchy_scale, [6.0, 6.0, 6.0])
 
 
 def test_presets():
@@ -186,7 +202,7 @@ def test_presets():
     switches, hp = cosyne.preset("paper")
     assert hp == {"cauchy_scale": 0.3, "init_range": 10.0}
     switches, hp = cosyne.preset("g07")
-    assert switches["stagnation"] == "burst" and hp["stagnation"] == 20
-    assert cosyne.preset("algorithm2")[0]["loop"] == "paper"
+    assert switches["stagnation"] == "burst" and hp["stagnation_gens"] == 20
+    assert cosyne.preset("algorithm2")[0]["loop"] == "algorithm2"
     with pytest.raises(ValueError, match="unknown preset 'fast'"):
         cosyne.preset("fast")

@@ -36,7 +36,8 @@ def test_vector_hyperparameter_of_length_s_stays_shared():
     # read as shared, not as one scalar per seed.
     strat = evosax_adapter.make(NET, "CMA_ES")
     keys = solve.seed_keys(1, 8)
-    spec, carry, hps, params, budget = solve.prepare(keys, strat, NET, TASK, max_evaluations=100)
+    run = solve.prepare(keys, solve.SolveSpec(strat, NET, TASK), max_evaluations=100)
+    hps = run.hparams
     assert hps.inner.weights.shape == (8, 8)
     np.testing.assert_array_equal(
         np.asarray(hps.inner.weights[3]), np.asarray(hps.inner.weights[0])

@@ -125,11 +125,11 @@ def test_inactive_seeds_do_not_run_or_disturb_the_others(fused):
 def test_bad_per_seed_shapes_are_named():
     hp = STRAT.default_params().replace(mutation_rate=jnp.full((3,), 0.3))
     with pytest.raises(ValueError, match="hyperparameter leaf of shape"):
-        solve.prepare(KEYS, STRAT, NET, TASK, hparams=hp)
+        solve.prepare(KEYS, solve.SolveSpec(STRAT, NET, TASK), hparams=hp)
     params = TASK.default_params().replace(
         pole_masses=jnp.ones((3, 1)) * 0.1, pole_half_lengths=jnp.ones((3, 1)) * 0.5
     )
-    with pytest.raises(ValueError, match="per-seed params need leading axis 4.*pole_masses"):
-        solve.prepare(KEYS, STRAT, NET, TASK, params=params)
+    with pytest.raises(ValueError, match="need leading axis 4: pole_masses"):
+        solve.prepare(KEYS, solve.SolveSpec(STRAT, NET, TASK), params=params)
     with pytest.raises(ValueError, match="active must have shape"):
-        solve.prepare(KEYS, STRAT, NET, TASK, active=jnp.ones((3,), bool))
+        solve.prepare(KEYS, solve.SolveSpec(STRAT, NET, TASK), active=jnp.ones((3,), bool))

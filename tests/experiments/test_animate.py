@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cosyne_jax import networks
-from experiments import animate, cli, controller
+from experiments import animation, cli, controller
 from physics import tasks
 
 TASK = tasks.make("2a")
@@ -22,7 +22,7 @@ def best(tmp_path):
 
 
 def test_record_replays_the_file_in_float64(best):
-    rec = animate.record(best, 50)
+    rec = animation.record(best, 50)
     assert rec["states"].shape == (51, 6) and rec["states"].dtype == np.float64
     assert rec["alive"].all()
     np.testing.assert_allclose(rec["states"][0], [0, 0, 0.0700851310062, 0, 0, 0], atol=1e-12)

@@ -96,4 +96,4 @@ def test_preset_reaches_the_results_file(tmp_path):
     cfg = json.loads(out.read_text())["config"]
     assert cfg["settings"]["preset"] == "g07"
     assert cfg["strategy"]["stagnation"] == "burst"
-    assert cfg["hparams"]["cauchy_scale"] == 0.3 and cfg["hparams"]["stagnation"] == 20
+    assert cfg["hparams"]["cauchy_scale"] == 0.3 and cfg["hparams"]["stagnation_gens"] == 20

@@ -43,10 +43,10 @@ def test_resume_skips_finished_cells(out, capsys):
 def test_refusals_exit_2_and_change_nothing(out, capsys):
     before = (out / "cells" / "1a__cosyne.json").read_bytes()
     assert cli.main([*ARGS, "--out", str(out)]) == 2
-    assert "already holds results" in capsys.readouterr().err
+    assert "already holds a reproduction" in capsys.readouterr().err
     bad_budget = ["reproduce", "--rows", "1a", "--seeds", "3", "--max-evals", "999"]
     assert cli.main([*bad_budget, "--out", str(out), "--resume"]) == 2
-    assert "made with other seeds, budget or settings" in capsys.readouterr().err
+    assert "made with other seeds, budget, settings or precision" in capsys.readouterr().err
     assert (out / "cells" / "1a__cosyne.json").read_bytes() == before
 
 

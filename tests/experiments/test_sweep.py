@@ -11,17 +11,18 @@ import numpy as np
 import pytest
 
 from cosyne_jax import solve
-from experiments import runner, sweep
+from experiments import cells, checkpoint, sweep
+from experiments import grid as grid_lib
 
-BASE = runner.Cell(task="1a")
+BASE = cells.Cell(task="1a")
 
 
 def test_parse_grid_lists_and_ranges():
-    grid = sweep.parse_grid(["mutation_rate=0.1,0.3", "short_pole_half_length=0.05:0.5:4"])
+    grid = grid_lib.parse_grid(["mutation_rate=0.1,0.3", "short_pole_half_length=0.05:0.5:4"])
     assert grid["mutation_rate"] == [0.1, 0.3]
     np.testing.assert_allclose(grid["short_pole_half_length"], [0.05, 0.2, 0.35, 0.5])
-    assert sweep.parse_grid(["subpop_size=10,20"])["subpop_size"] == [10, 20]
-    assert sweep.parse_grid(["network=one-unit,hidden-output"])["network"][1] == "hidden-output"
+    assert grid_lib.parse_grid(["subpop_size=10,20"])["subpop_size"] == [10, 20]
+    assert grid_lib.parse_grid(["network=one-unit,hidden-output"])["network"][1] == "hidden-output"
 
 
 @pytest.mark.parametrize(
@@ -36,21 +37,21 @@ def test_parse_grid_lists_and_ranges():
         (["mutation_rate=0.1", "mutation_rate=0.2"], "given twice"),
         (["mutation_rate=0.1,0.1"], "repeated values"),
         (["subpop_size=10.5"], "must be integers"),
-        (["loop=fast"], "'fast' is not one of g07, paper"),
+        (["loop=fast"], "'fast' is not one of g07, algorithm2"),
     ],
 )
 def test_malformed_grids_are_named(items, message):
     with pytest.raises(ValueError, match=message):
-        sweep.parse_grid(items)
+        grid_lib.parse_grid(items)
 
 
 def test_batch_physics_is_shared_unless_the_grid_varies_it():
-    base = runner.Cell(task="2a", traced={"cart_mass": 1.5})
-    hp_only = sweep.plan(base, {"mutation_rate": [0.1, 0.3]}, 3, 64)
+    base = cells.Cell(task="2a", traced={"cart_mass": 1.5})
+    hp_only = grid_lib.plan(base, {"mutation_rate": [0.1, 0.3]}, 3, 64)
     *_, hps, params, active, _ = sweep._batch_inputs(base, hp_only, 0, 3, 0)
     assert np.shape(params.pole_masses) == (2,) and float(params.cart_mass) == 1.5
     np.testing.assert_allclose(hps.mutation_rate, [0.1] * 3 + [0.3] * 3)
-    physics = sweep.plan(base, {"short_pole_half_length": [0.05, 0.2]}, 3, 64)
+    physics = grid_lib.plan(base, {"short_pole_half_length": [0.05, 0.2]}, 3, 64)
     *_, params, active, _ = sweep._batch_inputs(base, physics, 0, 3, 0)
     assert np.shape(params.pole_masses) == (6, 2) and np.shape(params.cart_mass) == (6,)
     np.testing.assert_allclose(params.pole_half_lengths[:, 1], [0.05] * 3 + [0.2] * 3)
@@ -59,16 +60,16 @@ def test_batch_physics_is_shared_unless_the_grid_varies_it():
 
 def test_plan_validates_before_tracing_and_groups_static_settings():
     with pytest.raises(ValueError, match="unknown grid parameter 'mutation'"):
-        sweep.plan(BASE, {"mutation": [0.1]}, 4, 64)
+        grid_lib.plan(BASE, {"mutation": [0.1]}, 4, 64)
     with pytest.raises(ValueError, match=r"mutation_rate must lie in \[0, 1\]"):
-        sweep.plan(BASE, {"mutation_rate": [0.5, 1.5]}, 4, 64)
+        grid_lib.plan(BASE, {"mutation_rate": [0.5, 1.5]}, 4, 64)
     with pytest.raises(ValueError, match="short_pole_half_length needs a two-pole task"):
-        sweep.plan(BASE, {"short_pole_half_length": [0.1]}, 4, 64)
+        grid_lib.plan(BASE, {"short_pole_half_length": [0.1]}, 4, 64)
     with pytest.raises(
         ValueError, match="short_pole_half_length=0.0: pole_half_lengths must be finite and > 0"
     ):
-        sweep.plan(runner.Cell(task="2a"), {"short_pole_half_length": [0.0]}, 4, 64)
-    plan = sweep.plan(BASE, {"subpop_size": [8, 12], "mutation_rate": [0.1, 0.2, 0.3]}, 4, 8)
+        grid_lib.plan(cells.Cell(task="2a"), {"short_pole_half_length": [0.0]}, 4, 64)
+    plan = grid_lib.plan(BASE, {"subpop_size": [8, 12], "mutation_rate": [0.1, 0.2, 0.3]}, 4, 8)
     # 2 configs (8 runs) per batch at most; each group of 3 is split 2 + 1, never mixed.
     assert [len(b) for b in plan.batches] == [2, 1, 2, 1]
     for b in plan.batches:
@@ -79,7 +80,7 @@ def test_rows_equal_solve_with_the_same_seeds(tmp_path):
     rows = sweep.run(
         BASE, {"mutation_rate": [0.2, 0.4]}, seeds=3, out=tmp_path, max_evaluations=3000, log=str
     )
-    strat, net, task = runner.build(BASE)
+    strat, net, task = cells.build(BASE)
     for row in rows:
         hp = strat.default_params().replace(mutation_rate=row["config"]["mutation_rate"])
         alone = solve.solve(
@@ -101,11 +102,11 @@ def test_existing_folder_and_foreign_resume_are_refused(tmp_path):
 
 
 def test_carry_checkpoint_round_trip(tmp_path):
-    strat, net, task = runner.build(BASE)
-    _, carry, *_ = solve.prepare(solve.seed_keys(5, 3), strat, net, task)
-    sweep.save_carry(tmp_path / "c.npz", 2, carry)
-    assert sweep.load_carry(tmp_path / "c.npz", 1, carry) is None  # another batch's
-    back = sweep.load_carry(tmp_path / "c.npz", 2, carry)
+    strat, net, task = cells.build(BASE)
+    carry = solve.prepare(solve.seed_keys(5, 3), solve.SolveSpec(strat, net, task)).carry
+    checkpoint.save_carry(tmp_path / "c.npz", 2, carry)
+    assert checkpoint.load_carry(tmp_path / "c.npz", 1, carry) is None  # another batch's
+    back = checkpoint.load_carry(tmp_path / "c.npz", 2, carry)
     import jax
 
     for a, b in zip(jax.tree.leaves(carry), jax.tree.leaves(back), strict=True):

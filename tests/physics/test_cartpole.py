@@ -9,7 +9,7 @@ import pytest
 from physics import cartpole
 from tests.physics import reference as ref
 
-# A discrete LQR gain for the double pole (shared/bench/sim.c): force = 10 tanh(W . s).
+# A discrete LQR gain for the double pole: force = 10 tanh(W . s).
 LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
 
 
@@ -180,5 +180,62 @@ def test_bad_state_and_force():
         cartpole.step(params, jnp.zeros(6), float("inf"))
     with pytest.raises(ValueError, match="force must be a scalar"):
         cartpole.step(params, jnp.zeros(6), jnp.ones(2))
+    mismatched = cartpole.Params(
+        pole_masses=np.array([0.1]), pole_half_lengths=np.array([0.5, 0.05])
+    )
     with pytest.raises(ValueError, match="same shape"):
-        cartpole.Params(pole_masses=np.array([0.1]), pole_half_lengths=np.array([0.5, 0.05]))
+        cartpole.step(mismatched, jnp.zeros(4), 1.0)
+    with pytest.raises(TypeError, match="state must be a float array"):
+        cartpole.step(params, jnp.zeros(6, jnp.int32), 1.0)
+
+
+def test_params_survive_tree_map_and_vmap():
+    # JAX rebuilds Params on every unflatten; zeros there are not a bad user input.
+    zeros = jax.tree.map(jnp.zeros_like, cartpole.double_pole())
+    np.testing.assert_array_equal(np.asarray(zeros.pole_masses), [0.0, 0.0])
+    lengths = jnp.array([[0.5, 0.05], [0.5, 0.1], [0.5, 0.2]])
+    batch = cartpole.broadcast(cartpole.double_pole(pole_half_lengths=lengths), 3)
+    state = jnp.array([0.0, 0.0, 0.07, 0.0, 0.0, 0.0])
+    stepped = jax.vmap(lambda p: cartpole.decision(p, state, jnp.float32(1.0)))(batch)
+    for i in range(3):
+        one = cartpole.double_pole(pole_half_lengths=np.asarray(lengths[i]))
+        np.testing.assert_allclose(stepped[i], cartpole.step(one, state, 1.0), rtol=1e-6)
+
+
+def test_gradient_of_final_angle_wrt_pole_length_matches_finite_differences():
+    with jax.enable_x64(True):
+        state = jnp.array([0.0, 0.0, 0.07, 0.0, 0.0, 0.0], jnp.float64)
+        forces = jnp.full((20,), 2.0, jnp.float64)
+
+        def final_angle(long_half):
+            halves = jnp.stack([long_half, jnp.float64(0.05)])
+            params = cartpole.double_pole().replace(pole_half_lengths=halves)
+            return cartpole.rollout(params, state, forces)[-1, 2]
+
+        grad = float(jax.grad(final_angle)(jnp.float64(0.5)))
+        h = 1e-6
+        fd = float((final_angle(0.5 + h) - final_angle(0.5 - h)) / (2 * h))
+        assert grad != 0.0
+        np.testing.assert_allclose(grad, fd, rtol=1e-6)
+
+
+def test_grad_through_params_pytree():
+    # The cotangent Params carries negative and zero entries: no range check may run on it.
+    with jax.enable_x64(True):
+        state = jnp.array([0.0, 0.0, 0.07, 0.0, 0.0, 0.0], jnp.float64)
+        forces = jnp.full((20,), 2.0, jnp.float64)
+        g = jax.grad(lambda p: cartpole.rollout(p, state, forces)[-1, 2])(cartpole.double_pole())
+        assert isinstance(g, cartpole.Params) and float(g.pole_half_lengths[0]) != 0.0
+
+
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        (dict(cart_mass=0.0), "cart_mass must be finite and > 0"),
+        (dict(pole_friction=1e308), "pole_friction must be below"),
+        (dict(gravity=float("nan")), "gravity must be finite"),
+    ],
+)
+def test_replace_checks_ranges(changes, match):
+    with pytest.raises(ValueError, match=match):
+        cartpole.double_pole().replace(**changes)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from physics import cartpole, episode, fitness, tasks, xla_cpu
+from physics import cartpole, compaction, episode, fitness, tasks, xla_cpu
 
 LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
 
@@ -50,7 +50,7 @@ def masked_scan_reference(policy, weights, carry, task, params, steps):
 
 COMPACTIONS = [
     dict(compaction="buckets", min_bucket=2),
-    dict(compaction="buckets", compact=False),
+    dict(compaction="none"),
     dict(compaction="buckets", unroll=4),
     # 12 does not divide the batch of 64: exercises the padding lanes and the index restore.
     dict(compaction="groups", group_sizes=(12, 4, 1)),
@@ -178,22 +178,22 @@ def test_per_lane_params_and_initial_states(mode):
 
 def test_auto_compaction_follows_the_backend_and_the_xla_setting(monkeypatch):
     cfg = episode.EpisodeConfig()
-    assert episode.resolve_compaction(episode.EpisodeConfig(compaction="buckets")) == "buckets"
-    assert episode.resolve_compaction(episode.EpisodeConfig(compaction="groups")) == "groups"
+    assert compaction.resolve(episode.EpisodeConfig(compaction="buckets")) == "buckets"
+    assert compaction.resolve(episode.EpisodeConfig(compaction="groups")) == "groups"
     monkeypatch.setattr(xla_cpu, "in_effect", lambda: True)
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
-    assert episode.resolve_compaction(cfg) == "groups"
+    assert compaction.resolve(cfg) == "groups"
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
-    assert episode.resolve_compaction(cfg) == "buckets"
+    assert compaction.resolve(cfg) == "buckets"
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     monkeypatch.setattr(xla_cpu, "in_effect", lambda: False)
-    assert episode.resolve_compaction(cfg) == "buckets"
+    assert compaction.resolve(cfg) == "buckets"
 
 
 def test_bucket_sizes():
-    assert episode.bucket_sizes(2048, 1, 4) == (2048, 1024, 256, 64, 16, 4, 1)
-    assert episode.bucket_sizes(30, 4, 2) == (30, 16, 8, 4)
-    assert episode.bucket_sizes(1, 1, 2) == (1,)
+    assert compaction.bucket_sizes(2048, 1, 4) == (2048, 1024, 256, 64, 16, 4, 1)
+    assert compaction.bucket_sizes(30, 4, 2) == (30, 16, 8, 4)
+    assert compaction.bucket_sizes(1, 1, 2) == (1,)
 
 
 def test_trajectory_agrees_with_run(x64):

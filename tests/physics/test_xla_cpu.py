@@ -53,8 +53,8 @@ PROBE = """
 import jax, jax.numpy as jnp
 f = jax.jit(lambda x: jax.lax.fori_loop(0, 64, lambda i, s: jnp.sin(s) * jnp.cos(s) + 1.0, x))
 small = "xla_cpu_small_call" in f.lower(jnp.ones((256, 6))).compile().as_text()
-from physics import episode, xla_cpu
-print(xla_cpu.in_effect(), small, episode.resolve_compaction(episode.EpisodeConfig()))
+from physics import compaction, episode, xla_cpu
+print(xla_cpu.in_effect(), small, compaction.resolve(episode.EpisodeConfig()))
 """
 
 

@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import argparse
 
-from experiments import plots, solve_cmd, sweep
-from physics import _validate
+from experiments import grid as grid_lib
+from experiments import plots, sweep
+from experiments.commands.solve import (
+    add_cell_arguments,
+    cell_from_args,
+    check_cell,
+    check_run_arguments,
+)
+from experiments.io import check_output_folder
+from physics import checks
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    solve_cmd.add_cell_arguments(p, default_seeds=20)
+    add_cell_arguments(p, default_seeds=20)
     p.add_argument(
         "--grid",
         nargs="+",
@@ -25,22 +33,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint-every", type=int, default=20, help="generations per checkpoint")
 
 
-_base = solve_cmd.cell_from_args
-
-
 def check(args) -> None:
-    _validate.check_int("--seeds", args.seeds, minimum=1)
-    _validate.check_int("--max-evals", args.max_evals, minimum=1, maximum=2**31 - 2)
-    _validate.check_int("--batch-runs", args.batch_runs, minimum=1)
-    _validate.check_int("--checkpoint-every", args.checkpoint_every, minimum=1)
-    grid = sweep.parse_grid(args.grid)
-    sweep.plan(_base(args), grid, args.seeds, args.batch_runs)
+    check_run_arguments(args)
+    checks.check_int("--batch-runs", args.batch_runs, minimum=1, maximum=1 << 20)
+    checks.check_int("--checkpoint-every", args.checkpoint_every, minimum=1)
+    out = check_output_folder(args.out, "--out")
+    base = check_cell(args)
+    grid = grid_lib.parse_grid(args.grid)
+    grid_lib.plan(base, grid, args.seeds, args.batch_runs)
+    spec = sweep.spec_of(base, grid, args.seeds, args.seed, args.max_evals, args.batch_runs)
+    sweep.check_folder(out, spec, args.resume)
 
 
 def run(args) -> int:
-    base = _base(args)
-    grid = sweep.parse_grid(args.grid)
-    plan = sweep.plan(base, grid, args.seeds, args.batch_runs)
+    base = cell_from_args(args)
+    grid = grid_lib.parse_grid(args.grid)
+    plan = grid_lib.plan(base, grid, args.seeds, args.batch_runs)
     print(
         f"sweep of {len(plan.configs)} configurations x {args.seeds} seeds on task {base.row} "
         f"({base.method}), {len(plan.batches)} batch(es), into {args.out}",

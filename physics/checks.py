@@ -1,4 +1,8 @@
-"""Argument checks that run in Python, before tracing, so bad input never becomes an XLA error."""
+"""Argument checks that run in Python, before tracing, so bad input never becomes an XLA error.
+
+Public: every layer (physics, cosyne_jax, experiments) validates its inputs with these, so a bad
+value is reported the same way wherever it enters, naming the parameter and the allowed range.
+"""
 
 from __future__ import annotations
 
@@ -60,3 +64,21 @@ def check_choice(name: str, value, choices) -> None:
     if value not in choices:
         allowed = ", ".join(repr(c) for c in choices)
         raise ValueError(f"unknown {name} {value!r}; allowed: {allowed}")
+
+
+def check_integral(name: str, value) -> None:
+    """Raise ValueError unless every entry of a concrete `value` is a whole number."""
+    if not is_concrete(value):
+        return
+    arr = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
+        raise ValueError(f"{name} must be a whole number, got {np.asarray(value).tolist()}")
+
+
+def check_float_array(name: str, value) -> None:
+    """Raise TypeError unless `value` has a floating dtype (JAX would fail deep in tracing)."""
+    dtype = getattr(value, "dtype", None)
+    if dtype is None:
+        dtype = np.asarray(value).dtype
+    if not np.issubdtype(dtype, np.floating):
+        raise TypeError(f"{name} must be a float array, got dtype {dtype}; use .astype(float)")

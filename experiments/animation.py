@@ -1,4 +1,4 @@
-"""``cosyne-jax animate``: a controller file's cart and poles as a GIF, and a trajectory plot.
+"""A controller file's cart and poles as a GIF, and a trajectory plot (``cosyne-jax animate``).
 
 The episode is replayed in float64 (``physics.episode.trajectory``) from the file's own task and
 physics, so the picture shows exactly what ``cosyne-jax replay`` measures.
@@ -6,34 +6,12 @@ physics, so the picture shows exactly what ``cosyne-jax replay`` measures.
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
 import numpy as np
 
 from experiments import controller, plots
-from physics import _validate
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("controller", help="a controller file written by --save-best")
-    p.add_argument("--out", help="GIF to write (e.g. pole.gif)")
-    p.add_argument("--plot", help="static trajectory plot to write (PNG)")
-    p.add_argument("--steps", type=int, default=500, help="decisions to show (0.02 s each)")
-    p.add_argument("--fps", type=int, default=25)
-    p.add_argument("--every", type=int, default=2, help="draw every k-th decision")
-
-
-def check(args) -> None:
-    if not args.out and not args.plot:
-        raise ValueError("give --out pole.gif, --plot trajectory.png, or both")
-    _validate.check_int("--steps", args.steps, minimum=1, maximum=100_000)
-    _validate.check_int("--fps", args.fps, minimum=1, maximum=100)
-    _validate.check_int("--every", args.every, minimum=1)
-    if args.out and not args.out.lower().endswith(".gif"):
-        raise ValueError(f"--out must name a .gif file, got {args.out!r}")
-    controller.load(args.controller)
 
 
 def record(path, steps: int) -> dict[str, np.ndarray]:
@@ -127,14 +105,3 @@ def gif(rec: dict, path, fps: int = 25, every: int = 2) -> str | None:
     os.replace(tmp, path)
     plt.close(fig)
     return str(path)
-
-
-def run(args) -> int:
-    rec = record(args.controller, args.steps)
-    alive = int(rec["alive"].sum())
-    print(f"{args.controller}: balanced {alive} of {args.steps} decisions (float64)")
-    if args.plot and trajectory_plot(rec, args.plot):
-        print(f"wrote {args.plot}")
-    if args.out and gif(rec, args.out, args.fps, args.every):
-        print(f"wrote {args.out}")
-    return 0

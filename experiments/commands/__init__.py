@@ -1,0 +1,6 @@
+"""The ``cosyne-jax`` subcommands, one module each: ``add_arguments(parser)``, ``check(args)``
+(every check that can fail, run before any computing) and ``run(args) -> exit code``.
+
+Commands only parse, check, print and write; the work they describe lives in the library modules
+of ``experiments`` (``cells``, ``results``, ``sweep``, ``report``, ``animation``, ``controller``).
+"""

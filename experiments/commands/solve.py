@@ -1,0 +1,226 @@
+"""``cosyne-jax solve`` (and ``demo``): run a method on a task over many seeds, print the table."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from cosyne_jax import cosyne, networks
+from experiments import cells, controller, results
+from experiments.io import check_output_file, write_json_atomic
+from physics import checks, tasks
+from physics import fitness as fitness_lib
+
+MAX_SEEDS = 100_000
+MAX_SEED = 2**63 - 1
+MAX_BUDGET = 2**31 - 2
+# Flags that set a traced CoSyNE hyperparameter, by their hyperparameter name.
+FLAG_SETTINGS = ("mutation_rate", "cauchy_scale", "init_range", "burst_scale", "stagnation_gens")
+
+
+def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> None:
+    """The arguments every job that runs cells shares (solve, sweep)."""
+    p.add_argument("--task", choices=tasks.TASKS, default="2b")
+    p.add_argument("--fitness", choices=fitness_lib.FITNESSES, default="standard")
+    p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
+    p.add_argument("--seeds", type=int, default=default_seeds, help="independent runs")
+    p.add_argument("--seed", type=int, default=0, help="base seed; run i uses fold_in(seed, i)")
+    p.add_argument("--network", choices=networks.READINGS, default="one-unit")
+    p.add_argument("--subpop-size", type=int, help="CoSyNE's m (default: 20 one pole, 30 two)")
+    p.add_argument("--population-size", type=int, help="evosax lambda (default 4 + 3 ln n)")
+    p.add_argument(
+        "--preset",
+        choices=tuple(cosyne.PRESETS),
+        default="default",
+        help="CoSyNE configuration: default (measured best), paper (its hyperparameters), g07 "
+        "(the authors' code: burst), algorithm2 (the literal loop); flags below override it",
+    )
+    p.add_argument("--loop", choices=cosyne.LOOPS, help="CoSyNE's loop (default: from --preset)")
+    p.add_argument("--stagnation", choices=cosyne.STAGNATION, help="default: from --preset")
+    p.add_argument("--permutation", choices=cosyne.PERMUTATIONS, help="default: all")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="any traced setting: a hyperparameter (evosax ones too, e.g. std_init) or a physics "
+        "constant (e.g. short_pole_half_length=0.1)",
+    )
+    p.add_argument("--damping-variant", choices=fitness_lib.DAMPING_VARIANTS, default="state")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_cell_arguments(p)
+    p.add_argument("--max-evals", type=int, default=300_000, help="budget per run")
+    p.add_argument("--json", help="write the results JSON here")
+    p.add_argument("--save-best", help="write the fastest run's solver as a controller file")
+    p.add_argument("--mutation-rate", type=float)
+    p.add_argument("--cauchy-scale", type=float)
+    p.add_argument("--init-range", type=float)
+    p.add_argument("--burst-scale", type=float)
+    p.add_argument("--stagnation-gens", type=int, help="default: 10 (restart), 20 (burst)")
+    p.add_argument("--progress-every", type=int, default=20, help="generations per progress line")
+
+
+def parse_assignment(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` with a finite number."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise ValueError(f"--set expects NAME=VALUE, got {text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise ValueError(f"--set {name}: {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise ValueError(f"--set {name}: {value!r} is not finite")
+    return name.strip(), number
+
+
+def cell_from_args(args) -> cells.Cell:
+    """The cell that ``add_cell_arguments``' flags (and solve's hyperparameter flags) describe."""
+    static = dict(
+        network=args.network,
+        subpop_size=args.subpop_size,
+        loop=args.loop,
+        stagnation=args.stagnation,
+        permutation=args.permutation,
+        population_size=args.population_size,
+    )
+    static = {k: v for k, v in static.items() if v is not None}
+    traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k, None) is not None}
+    traced.update(parse_assignment(a) for a in args.set)
+    return cells.Cell(
+        task=args.task,
+        fitness=args.fitness,
+        method=args.method,
+        static=static,
+        traced=traced,
+        damping_variant=args.damping_variant,
+        preset=args.preset,
+    )
+
+
+def check_run_arguments(args) -> None:
+    """``--seeds``, ``--seed`` and ``--max-evals``, shared by the commands that run cells."""
+    checks.check_int("--seeds", args.seeds, minimum=1, maximum=MAX_SEEDS)
+    checks.check_int("--seed", args.seed, minimum=0, maximum=MAX_SEED)
+    checks.check_int("--max-evals", args.max_evals, minimum=1, maximum=MAX_BUDGET)
+
+
+def check_cell(args) -> cells.Cell:
+    """The cell of the flags, checked by the library; an error names the flag that was given."""
+    try:
+        cell = cell_from_args(args)
+        cells.inputs(cell)  # every setting's name, applicability and range
+    except ValueError as err:
+        msg = str(err)
+        for name in (*FLAG_SETTINGS, *cells.STATIC):
+            given = getattr(args, name, None) is not None
+            if given and msg.startswith((name, f"setting {name!r}")):
+                raise ValueError(f"--{name.replace('_', '-')}: {msg}") from None
+        raise
+    return cell
+
+
+def check(args) -> None:
+    check_run_arguments(args)
+    checks.check_int("--progress-every", args.progress_every, minimum=1)
+    check_output_file(args.json, "--json")
+    check_output_file(args.save_best, "--save-best")
+    check_cell(args)
+    if args.fitness == "damping" and args.task != "2b":
+        print(f"note: damping fitness was defined for task 2b; running it on {args.task}")
+
+
+def run(args) -> int:
+    cell = cell_from_args(args)
+    strategy, net, task = cells.build(cell)
+    size = strategy.population_size
+    print(
+        f"{cell.method} on task {task.name} ({args.fitness} fitness): {net.kind} network, "
+        f"{net.num_weights} weights, {size} networks/generation, "
+        f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
+        flush=True,
+    )
+    if args.max_evals < size:
+        print(
+            f"note: the budget is checked after each whole generation, so every run spends at "
+            f"least one generation ({size} evaluations), more than --max-evals {args.max_evals}"
+        )
+    out, res, net, task = results.run_cell(
+        cell,
+        args.seeds,
+        args.seed,
+        args.max_evals,
+        args.progress_every,
+        log=lambda line: print(line, flush=True),
+    )
+    print_table(task.name, args.fitness, out)
+    if args.json:
+        write_json_atomic(args.json, out)
+        print(f"wrote {args.json}")
+    if args.save_best:
+        save_best(args, cell, net, task, res)
+    return 0
+
+
+def save_best(args, cell, net, task, res) -> None:
+    """The solver of the run that solved in the fewest evaluations (run 0's best if none did)."""
+    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
+    if not solved.any():
+        print("no run solved the task; --save-best writes run 0's best network")
+    i = int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max))) if solved.any() else 0
+    provenance = dict(
+        seed=args.seed,
+        run=i,
+        evaluations=int(evals[i]),
+        solved=bool(solved[i]),
+        method=cell.method,
+        fitness=cell.fitness,
+        damping_variant=cell.damping_variant if cell.fitness == "damping" else None,
+        precision=results.precision(),
+    )
+    controller.save(
+        args.save_best,
+        net,
+        res.best_weights[i],
+        task,
+        extra=provenance,
+        params=cells.physics_params(task, cell.traced),
+    )
+    print(f"wrote {args.save_best} (run {i}, {int(evals[i])} evaluations)")
+
+
+def print_table(task: str, fitness: str, s: dict) -> None:
+    head = ["task", "fitness", "mean", "median", "sd", "max", "solved", "ERT", "paper mean"]
+    ref = s["paper_mean_evaluations"]
+    row = [
+        task,
+        fitness,
+        f"{s['mean_evaluations']:,.0f}",
+        f"{s['median_evaluations']:,.0f}",
+        f"{s['sd_evaluations']:,.0f}",
+        f"{s['max_evaluations']:,}",
+        f"{s['solved_count']}/{s['runs']}",
+        f"{s['ert']:,.0f}" if s["ert"] is not None else "-",
+        f"{ref:,}" if ref is not None else "-",
+    ]
+    widths = [max(len(a), len(b)) for a, b in zip(head, row, strict=True)]
+    print()
+    print("  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True)))
+    print("  ".join(r.rjust(w) for r, w in zip(row, widths, strict=True)))
+    print(
+        f"\nwall {s['wall_s']:.1f} s for all runs (compile {s['compile_s']:.1f} s apart); "
+        "evaluations: episodes"
+    )
+
+
+def demo(args) -> int:
+    """The main job (``make demo``): the hardest task of the paper, 2b, over 50 seeds."""
+    from experiments import cli
+
+    ns = cli.build_parser().parse_args(["solve", "--task", "2b", "--seeds", "50"])
+    check(ns)
+    return run(ns)

@@ -1,0 +1,125 @@
+"""A sweep's grid: axes parsed from ``name=values``, expanded, validated and cut into batches.
+
+A grid is a cartesian product of settings named as in ``experiments.cells``. Every configuration
+is validated before anything is traced; configurations that share their static settings form a
+group (one compiled program), cut into batches of at most ``batch_runs`` runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import numpy as np
+
+from experiments import cells
+
+MAX_CONFIGS = 10_000  # beyond this, expanding and checking the grid alone takes minutes
+MAX_RUNS = 1_000_000  # configurations x seeds
+
+
+def _number(name: str, text: str):
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"grid {name}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"grid {name}: {text!r} is not finite")
+    return value
+
+
+def parse_axis(text: str) -> tuple[str, list]:
+    """``name=v1,v2,...`` or ``name=start:stop:count`` (inclusive linear spacing)."""
+    name, sep, values = text.partition("=")
+    name = name.strip()
+    if not sep or not name or not values.strip():
+        raise ValueError(f"grid axis must look like name=v1,v2,... or name=a:b:n, got {text!r}")
+    if name in cells.STATIC_CHOICES:
+        out = [v.strip() for v in values.split(",")]
+        for v in out:
+            if v not in cells.STATIC_CHOICES[name]:
+                allowed = ", ".join(cells.STATIC_CHOICES[name])
+                raise ValueError(f"grid {name}: {v!r} is not one of {allowed}")
+        return name, out
+    if ":" in values:
+        parts = values.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"grid {name}: a range is start:stop:count, got {values!r}")
+        start, stop = _number(name, parts[0]), _number(name, parts[1])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise ValueError(f"grid {name}: count {parts[2]!r} is not an integer") from None
+        if not 1 <= count <= MAX_CONFIGS:
+            raise ValueError(f"grid {name}: count must be >= 1 and <= {MAX_CONFIGS}, got {count}")
+        out = [float(v) for v in np.linspace(start, stop, count)]
+    else:
+        out = [_number(name, v) for v in values.split(",")]
+    if name in cells.INTEGER_SETTINGS:
+        if any(v != int(v) for v in out):
+            raise ValueError(f"grid {name}: values must be integers, got {values!r}")
+        out = [int(v) for v in out]
+    return name, out
+
+
+def parse_grid(items: list[str]) -> dict[str, list]:
+    """Axes from ``name=values`` strings, in the order given (the first varies slowest)."""
+    if not items:
+        raise ValueError("the grid is empty: give at least one axis, e.g. mutation_rate=0.1,0.3")
+    grid: dict[str, list] = {}
+    for item in items:
+        name, values = parse_axis(item)
+        if name in grid:
+            raise ValueError(f"grid axis {name!r} given twice")
+        if len(set(values)) != len(values):
+            raise ValueError(f"grid {name}: repeated values in {values}")
+        grid[name] = values
+    return grid
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Configurations, their groups (one per static combination) and batches."""
+
+    configs: tuple[dict, ...]
+    batches: tuple[tuple[int, ...], ...]  # configuration indices, all one group each
+
+
+def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
+    """Expand and validate the grid (before any tracing) and cut it into batches."""
+    allowed = set(cells.STATIC) | set(cells.traced_names(base.method))
+    for name in grid:
+        if name not in allowed:
+            raise ValueError(
+                f"unknown grid parameter {name!r} for {base.method}; known: "
+                + ", ".join(sorted(allowed))
+            )
+    size = math.prod(len(v) for v in grid.values())
+    if size > MAX_CONFIGS or size * seeds > MAX_RUNS:
+        raise ValueError(
+            f"the grid has {size:,} configurations x {seeds:,} seeds = {size * seeds:,} runs; "
+            f"the limit is {MAX_CONFIGS:,} configurations and {MAX_RUNS:,} runs: split the sweep"
+        )
+    names = list(grid)
+    configs = tuple(
+        dict(zip(names, combo, strict=True)) for combo in itertools.product(*grid.values())
+    )
+    groups: dict[tuple, list[int]] = {}
+    for i, config in enumerate(configs):
+        cells.inputs(cell_for(base, config))  # validates static values and ranges
+        key = tuple(sorted((k, str(v)) for k, v in config.items() if k in cells.STATIC))
+        groups.setdefault(key, []).append(i)
+    per_batch = max(1, batch_runs // seeds)
+    batches = []
+    for members in groups.values():
+        count = math.ceil(len(members) / per_batch)
+        size = math.ceil(len(members) / count)  # balanced batches: padding < one batch's worth
+        batches += [tuple(members[j : j + size]) for j in range(0, len(members), size)]
+    return Plan(configs, tuple(batches))
+
+
+def cell_for(base: cells.Cell, config: dict) -> cells.Cell:
+    static = dict(base.static) | {k: v for k, v in config.items() if k in cells.STATIC}
+    traced = dict(base.traced) | {k: v for k, v in config.items() if k not in cells.STATIC}
+    return base.replace(static=static, traced=traced)

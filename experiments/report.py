@@ -1,0 +1,104 @@
+"""``report.md`` of a reproduction: the paper's Tables 1-4 laid out with our cells beside them.
+
+Also where a reproduction keeps its cells (``cells/<row>__<method>.json``, results JSON in the
+solve format) and how ``--resume`` decides that a saved cell belongs to this reproduction.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from experiments import cells, paper
+from experiments.io import read_json
+
+ROW_TITLES = {
+    "1a": "single pole, velocities given",
+    "1b": "single pole, no velocities",
+    "2a": "two poles, velocities given",
+    "2b": "two poles, no velocities",
+    "2b-damping": "two poles, no velocities, damping fitness",
+}
+# What a saved cell must hold for the report (and for --resume to reuse it).
+_NUMBERS = ("mean_evaluations", "median_evaluations", "sd_evaluations", "wall_s", "compile_s")
+
+
+def cell_file(out: Path, cell: cells.Cell) -> Path:
+    return out / "cells" / f"{cell.row}__{re.sub(r'[^A-Za-z0-9_]+', '_', cell.method)}.json"
+
+
+def read_cell(path: Path, runs: int) -> dict:
+    """A saved cell's results; ValueError naming the file if it is damaged or incomplete."""
+    saved = read_json(path, "cell file")
+    if not isinstance(saved, dict):
+        raise ValueError(f"cell file {path} does not hold a results object")
+    missing = [k for k in ("row", "method", "config", "evaluations", *_NUMBERS) if k not in saved]
+    if missing:
+        raise ValueError(f"cell file {path} lacks {', '.join(missing)}")
+    evals = np.asarray(saved["evaluations"], float)
+    if evals.shape != (runs,) or not np.all(np.isfinite(evals)):
+        raise ValueError(f"cell file {path}: 'evaluations' must hold {runs} finite numbers")
+    for k in _NUMBERS:
+        if not isinstance(saved[k], int | float) or not np.isfinite(saved[k]):
+            raise ValueError(f"cell file {path}: {k!r} must be a finite number")
+    return saved
+
+
+def matches(saved: dict, cell: cells.Cell, seeds: int, seed: int, budget: int, dtype: str) -> bool:
+    """Whether a saved cell was made with these seeds, budget, settings and precision."""
+    cfg = saved.get("config", {})
+    return (
+        cfg.get("seeds") == seeds
+        and cfg.get("seed") == seed
+        and cfg.get("max_evaluations") == budget
+        and cfg.get("settings", {}).get("traced") == cell.traced
+        and cfg.get("settings", {}).get("preset") == cell.preset
+        # Files from before precision was recorded were float32 runs.
+        and cfg.get("precision", "float32") == dtype
+    )
+
+
+def _fmt(v) -> str:
+    return "-" if v is None else f"{v:,.0f}"
+
+
+def report(results: list[dict], figures: dict, total_s: float, out: Path) -> str:
+    lines = [
+        "# CoSyNE reproduction: Gomez, Schmidhuber & Miikkulainen (2008), Tables 1-4",
+        "",
+        "Evaluations = episodes until the first network balances 100,000 steps "
+        "(every episode counts; damping runs do not count the per-generation 100,000-step test). "
+        "Mean +- sd over all runs (an unsolved run counts its whole budget); "
+        "ERT = all evaluations spent / runs solved (COCO). "
+        "Wall time per run is the batched wall time divided by the runs (all seeds run together).",
+        "",
+    ]
+    for row in dict.fromkeys(r["row"] for r in results):
+        mine = [r for r in results if r["row"] == row]
+        lines += [
+            f"## Table {paper.TABLE_NUMBER[row]}, {row}: {ROW_TITLES[row]}",
+            "",
+            "| method | evaluations (mean +- sd) | median | solved | ERT | wall per run | paper |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in mine:
+            per_run = r["wall_s"] / max(r["runs"], 1)
+            lines.append(
+                f"| {r['method']} | {r['mean_evaluations']:,.0f} +- {r['sd_evaluations']:,.0f} "
+                f"| {r['median_evaluations']:,.0f} | {r['solved_count']}/{r['runs']} "
+                f"| {_fmt(r['ert'])} | {per_run * 1000:.0f} ms "
+                f"| {_fmt(r.get('paper_mean_evaluations'))} |"
+            )
+        published = ", ".join(f"{m} {v:,}" for m, v, _ in paper.TABLES[row])
+        lines += [
+            "",
+            f"The paper's Table {paper.TABLE_NUMBER[row]} (mean evaluations): {published}.",
+        ]
+        for fig in figures.get(row, []):
+            if fig:
+                lines += ["", f"![{row}]({Path(fig).relative_to(out)})"]
+        lines.append("")
+    lines.append(f"Total wall time {total_s:.1f} s (compilation included).")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,145 @@
+"""Run one cell over its seeds and describe it as a results JSON (the file a user keeps).
+
+The results JSON of a cell: ``task``, ``fitness``, ``row``, ``method``, ``config`` (everything
+needed to rerun it, precision included), per-seed ``evaluations``, ``solved``, ``generations``,
+``resets`` and ``best_fitness``, the statistics of ``summarize`` (mean, median, sd, success rate,
+ERT), the paper's mean where it has one, ``wall_s``, ``compile_s``, ``progress`` and package
+``versions``. ``solve --json`` writes one; ``reproduce`` writes one per cell.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import solve
+from experiments import cells, controller, paper
+from experiments.execute import Run, execute
+from experiments.io import versions
+
+COUNTING = (
+    "every episode counts; a run stops at the first solver in evaluation order within its "
+    "generation; with damping fitness the per-generation 100,000-step test of the best network is "
+    "not counted"
+)
+
+
+def precision() -> str:
+    """The float type runs use now: ``"float32"``, or ``"float64"`` under ``JAX_ENABLE_X64``."""
+    return str(jnp.zeros(()).dtype)
+
+
+def summarize(evals, solved) -> dict:
+    """Paper-style statistics of one cell, with ERT (COCO: all evaluations / successes)."""
+    evals, solved = np.asarray(evals), np.asarray(solved, bool)
+    ok = evals[solved]
+    return dict(
+        mean_evaluations=float(evals.mean()),
+        mean_evaluations_solved=float(ok.mean()) if ok.size else None,
+        median_evaluations=float(np.median(evals)),
+        sd_evaluations=float(evals.std(ddof=1)) if evals.size > 1 else 0.0,
+        max_evaluations=int(evals.max()),
+        solved_count=int(solved.sum()),
+        runs=int(evals.size),
+        success_rate=float(solved.mean()),
+        ert=float(evals.sum() / solved.sum()) if solved.any() else None,
+    )
+
+
+def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_evals, params):
+    """The results JSON's ``config``: everything needed to rerun the cell."""
+    fields = dict(vars(hp.inner), init_range=hp.init_range) if hasattr(hp, "inner") else vars(hp)
+    hp_leaves = {k: np.asarray(v).tolist() for k, v in fields.items()}
+    if hasattr(strategy, "config"):
+        strat = dataclasses.asdict(strategy.config)
+    else:
+        strat = dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
+    return dict(
+        method=cell.method,
+        strategy=strat,
+        hparams=hp_leaves,
+        settings=dict(preset=cell.preset, static=cell.static, traced=cell.traced),
+        network=dict(kind=net.kind, reading=cell.setting("network"), num_weights=net.num_weights),
+        task=controller.describe_task(task, params),
+        seed=seed,
+        seeds=seeds,
+        max_evaluations=max_evals,
+        damping_variant=cell.damping_variant,
+        precision=precision(),
+        evaluation_counting=COUNTING,
+    )
+
+
+def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int):
+    strategy, net, task, hp, params = cells.inputs(cell)
+    spec = solve.SolveSpec(strategy, net, task, cell.fitness, cell.damping_variant)
+    prepared = solve.prepare(
+        solve.seed_keys(seed, seeds), spec, max_evaluations=max_evals, hparams=hp, params=params
+    )
+    return prepared, (strategy, net, task, hp, params)
+
+
+def precompile(cell: cells.Cell, seeds: int, seed: int, max_evals: int) -> float:
+    """Compile a cell's program without running it (reproduce does this one cell ahead)."""
+    return execute(_prepare(cell, seeds, seed, max_evals)[0], compile_only=True).compile_s
+
+
+def run_cell(
+    cell: cells.Cell,
+    seeds: int,
+    seed: int,
+    max_evals: int,
+    progress_every: int = 20,
+    log: Callable[[str], None] = print,
+):
+    """Run one cell over ``seeds`` seeds; returns (results dict, SolveResult, net, task)."""
+    curve = dict(generation=[], evaluations=[], best_fitness=[])
+
+    def report(carry, elapsed):
+        done = np.asarray(carry.done)
+        curve["generation"].append(int(carry.loop_count))
+        curve["evaluations"].append(np.asarray(carry.evaluations).tolist())
+        best = np.asarray(carry.states.best_fitness, np.float64)
+        curve["best_fitness"].append(np.where(np.isfinite(best), best, 0.0).tolist())
+        log(
+            f"  generation {int(carry.loop_count):5d}: {int(np.asarray(carry.solved).sum())}/"
+            f"{seeds} solved, {int(done.sum())} finished, {elapsed:6.1f} s"
+        )
+
+    prepared, (strategy, net, task, hp, params) = _prepare(cell, seeds, seed, max_evals)
+    run = execute(prepared, chunk_generations=progress_every, on_chunk=report)
+    res = jax.device_get(solve.result(run.carry))
+    out = cell_results(cell, (strategy, net, task, hp, params), res, seed, seeds, max_evals, run)
+    # Best fitness so far and evaluations per run after every chunk of generations (per seed).
+    out["progress"] = curve
+    return out, res, net, task
+
+
+def cell_results(cell: cells.Cell, inputs, res, seed, seeds, max_evals, run: Run) -> dict:
+    """The results JSON of one cell (see the module docstring)."""
+    strategy, net, task, hp, params = inputs
+    evals = np.asarray(res.evaluations)
+    solved = np.asarray(res.solved)
+    best = np.asarray(res.best_fitness, np.float64)
+    return dict(
+        task=task.name,
+        fitness=cell.fitness,
+        row=cell.row,
+        method=cell.method,
+        config=describe_config(cell, strategy, net, task, hp, seed, seeds, max_evals, params),
+        evaluations=evals.tolist(),
+        solved=solved.tolist(),
+        generations=np.asarray(res.generations).tolist(),
+        resets=np.asarray(res.resets).tolist(),
+        # JSON has no NaN or infinity: a run that never had a finite fitness records null.
+        best_fitness=[float(v) if np.isfinite(v) else None for v in best],
+        **summarize(evals, solved),
+        paper_mean_evaluations=paper.mean(cell.method, task.name, cell.fitness),
+        wall_s=run.wall_s,
+        compile_s=run.compile_s,
+        versions=versions(),
+    )

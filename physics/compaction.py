@@ -1,0 +1,184 @@
+"""Live-lane compaction: what keeps a batch of episodes as cheap as its live lanes.
+
+A vmapped loop costs every lane until the longest ends, so one network balancing 100,000 steps in
+a batch of 2,048 would cost as much as 2,048 of them. ``physics.episode.run`` therefore runs its
+batch in fixed-length chunks and, between chunks, hands the live lanes to one of two engines:
+
+* ``"buckets"`` (accelerators): the live lanes are gathered into the smallest of a few static
+  batch sizes (B, then powers of ``bucket_factor`` down to ``min_bucket``), one compiled copy of
+  the dynamics per size.
+* ``"groups"`` (the CPU): the live lanes are packed first and simulated a few (``group_sizes``:
+  16, 4, 1) at a time, the width of least estimated cost chosen at each repacking. On the CPU a
+  step costs nearly the same per lane at 16 lanes as at 1,024, and XLA compiles a small chunk
+  loop into one function (``physics.xla_cpu``), so groups compile a few copies of the dynamics
+  whatever the batch and run no slower. A batch wider than ``group_batch`` (a sweep's) first
+  runs as wide batches halving with the live lanes, where XLA spreads a step over the cores.
+
+``"none"`` runs the whole batch until every lane is done (plain early exit). The engine index is
+always a ``lax.switch`` operand, never vmapped (under ``vmap`` every branch would run).
+
+Lanes are a dict of arrays with leading axis B that includes a bool ``done``; ``chunk(lanes)``
+advances a batch of any width by one chunk, leaving done lanes unchanged.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from physics import xla_cpu
+
+COMPACTIONS = ("auto", "buckets", "groups", "none")
+GROUP_OVERHEAD = 1  # a group step's fixed cost, in lane steps (measured on the 2b network)
+
+
+def bucket_sizes(batch: int, min_bucket: int, factor: int = 2) -> tuple[int, ...]:
+    """Static batch sizes live lanes are compacted into: B, then powers of `factor` below it."""
+    sizes = [batch]
+    size = 1
+    while size * factor < batch:
+        size *= factor
+    while size >= min_bucket:
+        if size < sizes[-1]:
+            sizes.append(size)
+        size //= factor
+    return tuple(sizes)
+
+
+def resolve(config) -> str:
+    """``"buckets"``, ``"groups"`` or ``"none"``: what ``run_to_end`` does with `config` here."""
+    if config.compaction != "auto":
+        return config.compaction
+    # Groups pay only where XLA compiles a group's chunk loop whole (physics.xla_cpu); without
+    # that setting they run about 3x slower than buckets.
+    cpu = jax.default_backend() == "cpu"
+    return "groups" if cpu and xla_cpu.in_effect() else "buckets"
+
+
+def _live(ln):
+    return jnp.sum(~ln["done"]).astype(jnp.int32)
+
+
+def run_buckets(chunk, lanes, sizes, last=None):
+    """Run to the end, live lanes gathered into the smallest static size that holds them.
+
+    ``last``, if given, runs the lanes of the smallest size to the end in its own way.
+    """
+    batch = sizes[0]
+    size_arr = jnp.asarray(sizes, jnp.int32)
+
+    def branch(i):
+        k = sizes[i]
+        floor = sizes[i + 1] if i + 1 < len(sizes) else 0
+
+        def keep_going(ln):
+            # Stay in this bucket until its lanes would fit the next smaller one.
+            n_live = _live(ln)
+            return (n_live > 0) & (n_live > floor)
+
+        def run_bucket(ln):
+            if last is not None and i == len(sizes) - 1:
+                return last(ln)
+            return jax.lax.while_loop(keep_going, chunk, ln)
+
+        if k == batch:
+            return run_bucket
+
+        def compacted(ln):
+            sel = jnp.argsort(ln["done"], stable=True)[:k]  # live lanes first
+            sub = run_bucket(jax.tree.map(lambda x: x[sel], ln))
+            return jax.tree.map(lambda x, s: x.at[sel].set(s), ln, sub)
+
+        return compacted
+
+    branches = [branch(i) for i in range(len(sizes))]
+
+    def body(ln):
+        if len(branches) == 1:
+            return branches[0](ln)
+        index = jnp.sum(size_arr >= _live(ln)) - 1  # smallest bucket holding every live lane
+        return jax.lax.switch(index, branches, ln)
+
+    return jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
+
+
+def run_groups(chunk, lanes, batch, widths):
+    """Run to the end, live lanes packed first and simulated in groups of a few static widths.
+
+    The lanes are padded to whole groups of the widest width (padding lanes are done from the
+    start) and carry their original index. After each repacking the width of least estimated
+    cost is chosen, and chunks run over the first ceil(live / width) groups until the live lanes
+    would fit one group fewer (or, with fewer live lanes than the widest group, until one more
+    lane finishes). The dynamics are compiled once per width, whatever the batch.
+    """
+    widest = widths[0]
+    padded = -(-batch // widest) * widest
+
+    def pad(x, fill):
+        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
+        return jnp.concatenate([x, extra]) if padded > batch else x
+
+    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
+    lanes["done"] = pad(lanes["done"][:batch], True)
+    lanes["index"] = jnp.arange(padded, dtype=jnp.int32)
+    width_arr = jnp.asarray(widths, jnp.int32)
+
+    def branch(width):
+        def run_width(ln):
+            n_live = _live(ln)
+            needed = (n_live + width - 1) // width
+            # Repack once one group fewer would do; below one widest group, at every finished
+            # lane (a narrower width may then be cheaper; few lanes are left to finish).
+            floor = jnp.where(n_live > widest, (needed - 1) * width, n_live - 1)
+
+            def one_group(g, ln):
+                start = g * width
+                sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
+                sub = chunk(sub)
+                return jax.tree.map(
+                    lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
+                )
+
+            return jax.lax.while_loop(
+                lambda ln: _live(ln) > floor,
+                lambda ln: jax.lax.fori_loop(0, needed, one_group, ln),
+                ln,
+            )
+
+        return run_width
+
+    branches = [branch(w) for w in widths]
+
+    def repack(ln):
+        order = jnp.argsort(ln["done"], stable=True)  # live lanes first
+        ln = jax.tree.map(lambda x: x[order], ln)
+        if len(branches) == 1:
+            return branches[0](ln)
+        # The width with the least estimated cost: a group step costs about GROUP_OVERHEAD + w
+        # lane steps (measured on the CPU, 2b network: 0.15 us + 0.15 us per lane).
+        groups = (_live(ln) + width_arr - 1) // width_arr
+        index = jnp.argmin(groups * (GROUP_OVERHEAD + width_arr))
+        return jax.lax.switch(index, branches, ln)
+
+    lanes = jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), repack, lanes)
+    inverse = jnp.argsort(lanes.pop("index"))
+    return jax.tree.map(lambda x: x[inverse][:batch], lanes)
+
+
+def run_to_end(chunk, lanes: dict, batch: int, config) -> dict:
+    """Run `lanes` (B = `batch`) until every lane is done, compacting as `config` says.
+
+    `config` carries ``compaction``, ``min_bucket``, ``bucket_factor``, ``group_sizes`` and
+    ``group_batch`` (``physics.episode.EpisodeConfig``).
+    """
+    mode = resolve(config)
+    if mode == "none":
+        return run_buckets(chunk, lanes, (batch,))
+    if mode == "groups" and batch > config.group_batch:
+        sizes = bucket_sizes(batch, config.group_batch, 2)
+        grouped = lambda ln: run_groups(chunk, ln, sizes[-1], config.group_sizes)
+        return run_buckets(chunk, lanes, sizes, grouped)
+    if mode == "groups":
+        return run_groups(chunk, lanes, batch, config.group_sizes)
+    sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)
+    return run_buckets(chunk, lanes, sizes)
