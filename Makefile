@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 # Tests use both cores unless told otherwise; set PYTEST_WORKERS=0 to run serially.
 PYTEST_WORKERS ?= 2
 
-.PHONY: demo test lint format bench venv clean
+.PHONY: demo test lint format bench figures venv clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,6 +34,19 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/physics_throughput.py --json results/physics_throughput.json
+
+# The two pictures of the docs: task 2b's evaluations over 20 seeds (the report figure) and the
+# controller of the fastest of 10 runs, 10 s of balancing in real time (100 frames, under 300 kB).
+# Scratch files go to build/figures; in docs/ only docs/img/ is written.
+figures: $(STAMP)
+	rm -rf build/figures
+	$(BIN)/cosyne-jax reproduce --rows 2b --seeds 20 --out build/figures/reproduce
+	$(BIN)/cosyne-jax solve --task 2b --seeds 10 --save-best build/figures/best.json
+	$(BIN)/cosyne-jax animate build/figures/best.json --out build/figures/2b_controller.gif \
+		--steps 500 --every 5 --fps 10
+	@mkdir -p docs/img
+	cp build/figures/reproduce/2b_evaluations.png docs/img/2b_evaluations.png
+	cp build/figures/2b_controller.gif docs/img/2b_controller.gif
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache *.egg-info

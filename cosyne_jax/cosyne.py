@@ -92,10 +92,10 @@ class CosyneConfig:
 class CosyneParams:
     """Traced hyperparameters (a pytree: vmap over it for sweeps).
 
-    Defaults: the configuration measured best across the paper's five rows (README, "Results"):
-    the paper's mutation rate 0.3 and Cauchy cut 10, but Cauchy scale 3 (paper Section 5.3:
-    0.3) and initial weights from U[-20, 20] (G07: U[-10, 10]). ``PRESETS["paper"]`` restores the
-    paper's values.
+    Defaults: the configuration measured best across the paper's five rows (docs/results.md):
+    the paper's mutation rate 0.3 (Section 5.3) and G07's Cauchy cut 10, but Cauchy scale 3 (the
+    paper's alpha, Section 4: 0.3) and initial weights from U[-20, 20] (Section 5.3: [-10, 10]).
+    ``PRESETS["paper"]`` restores the paper's values.
     """
 
     mutation_rate: float | Array = 0.3
@@ -316,7 +316,7 @@ PAPER_HPARAMS = dict(cauchy_scale=0.3, init_range=10.0)
 PRESETS = {
     # Measured best across the five rows (restart after 10 stagnant generations, wider search).
     "default": dict(switches=dict(loop="g07", stagnation="restart"), hparams={}),
-    # The paper's hyperparameters (Section 5.3) in the G07 loop with a restart after 10: the
+    # The paper's hyperparameters (Sections 4 and 5.3) in the G07 loop with a restart after 10: the
     # configuration of an independent reimplementation (docs/results.md).
     "paper": dict(switches=dict(loop="g07", stagnation="restart"), hparams=PAPER_HPARAMS),
     # The authors' code as read: burst around the best-ever network after 20 stagnant generations.

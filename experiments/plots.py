@@ -6,6 +6,7 @@ missing or the data has no sensible picture; a missing plot never fails a run.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -33,6 +34,32 @@ def _save(fig, path) -> str:
     return str(path)
 
 
+def _plain(value, _pos=None) -> str:
+    return f"{value:,g}"
+
+
+def _log_axis(ax, axis: str) -> None:
+    """Put one axis on a log scale with readable labels: minor ticks are drawn but never labelled.
+
+    Call it after the data are drawn. matplotlib labels minor ticks by default when the axis spans
+    about a decade or less, and those labels overlap; with them off, an axis that shows fewer than
+    two powers of ten gets plain-number major ticks instead (at 1, 2 and 5 times a power of ten,
+    or evenly spaced where even those are too few), so it is never left unlabelled.
+    """
+    from matplotlib import ticker
+
+    getattr(ax, f"set_{axis}scale")("log")
+    scale = ax.xaxis if axis == "x" else ax.yaxis
+    scale.set_minor_formatter(ticker.NullFormatter())
+    lo, hi = ax.get_xlim() if axis == "x" else ax.get_ylim()
+    if not lo > 0 or math.floor(math.log10(hi)) - math.ceil(math.log10(lo)) >= 1:
+        return
+    locator = ticker.LogLocator(subs=(1.0, 2.0, 5.0))
+    ticks = [t for t in locator.tick_values(lo, hi) if lo <= t <= hi]
+    scale.set_major_locator(locator if len(ticks) >= 2 else ticker.MaxNLocator(nbins=4))
+    scale.set_major_formatter(ticker.FuncFormatter(_plain))
+
+
 def sweep_plot(grid: dict, rows: list[dict], path, title: str = "") -> str | None:
     """Mean evaluations against one numeric axis (lines), or a heat map over two."""
     numeric = [k for k, v in grid.items() if all(isinstance(x, (int, float)) for x in v)]
@@ -52,7 +79,7 @@ def sweep_plot(grid: dict, rows: list[dict], path, title: str = "") -> str | Non
         ax.plot(x, med, "s--", label="median")
         ax.set_xlabel(names[0])
         ax.set_ylabel("evaluations to solve")
-        ax.set_yscale("log")
+        _log_axis(ax, "y")
         ax.legend()
     else:
         a, b = names
@@ -96,10 +123,7 @@ def evaluations_plot(cells: list[dict], path, title: str = "") -> str | None:
         if cell.get("paper_mean_evaluations"):
             ax.plot([cell["paper_mean_evaluations"]] * 2, [i - 0.35, i + 0.35], "--", color="C1")
     ax.set_yticks(range(len(cells)), [c["method"] for c in cells])
-    ax.set_xscale("log")
-    from matplotlib.ticker import NullFormatter
-
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    _log_axis(ax, "x")
     ax.set_xlabel("evaluations (dots: runs, x: unsolved, black: mean, orange dashed: paper)")
     ax.set_title(title)
     out = _save(fig, path)
@@ -131,8 +155,8 @@ def progress_plot(cells: list[dict], path, title: str = "") -> str | None:
         q25, q50, q75 = np.nanpercentile(vals, [25, 50, 75], axis=0)
         ax.plot(grid, q50, color=f"C{k}", label=cell["method"])
         ax.fill_between(grid, q25, q75, color=f"C{k}", alpha=0.2)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    _log_axis(ax, "x")
+    _log_axis(ax, "y")
     ax.set_xlabel("evaluations")
     ax.set_ylabel("best fitness so far (median, quartiles)")
     ax.set_title(title)

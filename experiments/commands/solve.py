@@ -146,8 +146,8 @@ def run(args) -> int:
     )
     if args.max_evals < size:
         print(
-            f"note: the budget is checked after each whole generation, so every run spends at "
-            f"least one generation ({size} evaluations), more than --max-evals {args.max_evals}"
+            f"note: the budget is checked after each whole generation (up to {size} networks), "
+            f"so every run spends at least one generation, more than --max-evals {args.max_evals}"
         )
     out, res, net, task = results.run_cell(
         cell,

@@ -11,6 +11,7 @@ import re
 import shutil
 import stat
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -89,13 +90,21 @@ def controller_file(path):
 
 
 @pytest.fixture
-def read_only(tmp_path):
+def read_only(tmp_path, monkeypatch):
+    """A 0o555 folder; as root (which may write anyway) os.access is made to say so too."""
     folder = tmp_path / "ro"
     folder.mkdir()
     folder.chmod(0o555)
+    if os.access(folder, os.W_OK):
+        real_access = os.access
+
+        def access(path, mode, *args, **kwargs):
+            if Path(path) == folder and mode & os.W_OK:
+                return False
+            return real_access(path, mode, *args, **kwargs)
+
+        monkeypatch.setattr("experiments.io.os.access", access)
     try:
-        if os.access(folder, os.W_OK):
-            pytest.skip("running as root: a 0o555 folder is writable anyway")
         yield folder
     finally:
         folder.chmod(0o755)
