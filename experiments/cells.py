@@ -113,6 +113,17 @@ class Cell:
         return dataclasses.replace(self, **changes)
 
 
+def parse_number(text: str, where: str) -> float:
+    """A finite number from command-line text; ValueError names `where` (e.g. ``--set gravity``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{where}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: {text!r} is not finite")
+    return value
+
+
 def check_method(method: str) -> str:
     if method == "cosyne":
         return method

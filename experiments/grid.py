@@ -19,14 +19,8 @@ MAX_CONFIGS = 10_000  # beyond this, expanding and checking the grid alone takes
 MAX_RUNS = 1_000_000  # configurations x seeds
 
 
-def _number(name: str, text: str):
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"grid {name}: {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ValueError(f"grid {name}: {text!r} is not finite")
-    return value
+def _number(name: str, text: str) -> float:
+    return cells.parse_number(text, f"grid {name}")
 
 
 def parse_axis(text: str) -> tuple[str, list]:

@@ -142,7 +142,10 @@ def state_size(num_poles: int) -> int:
     return 2 + 2 * num_poles
 
 
-def _check_state(params: Params, state: Array) -> None:
+def _checked_state(params: Params, state) -> Array:
+    """`state` as an array, after checking it and `params` (entry points only)."""
+    check_params(params)
+    state = jnp.asarray(state)
     checks.check_float_array("state", state)
     n = params.num_poles
     if np.ndim(state) != 1 or np.shape(state)[0] != state_size(n):
@@ -150,6 +153,7 @@ def _check_state(params: Params, state: Array) -> None:
             f"state must have shape ({state_size(n)},) for {n} pole(s), got {np.shape(state)}; "
             "vmap for batches"
         )
+    return state
 
 
 def derivative(params: Params, state: Array, force: Array) -> Array:
@@ -203,9 +207,7 @@ def step(params: Params, state: Array, force: Array) -> Array:
     Returns:
       the next state, same shape and dtype as `state`.
     """
-    check_params(params)
-    state = jnp.asarray(state)
-    _check_state(params, state)
+    state = _checked_state(params, state)
     if np.ndim(force) != 0:
         raise ValueError(f"force must be a scalar, got shape {np.shape(force)}; vmap for batches")
     checks.check_finite("force", force)
@@ -225,9 +227,7 @@ def decision(params: Params, state: Array, force: Array) -> Array:
 
 def rollout(params: Params, state: Array, forces: Array) -> Array:
     """Apply `forces` (shape (T,)) in turn from `state`; returns the T next states, shape (T, S)."""
-    check_params(params)
-    state = jnp.asarray(state)
-    _check_state(params, state)
+    state = _checked_state(params, state)
     if np.ndim(forces) != 1:
         raise ValueError(f"forces must have shape (T,), got {np.shape(forces)}")
     checks.check_finite("forces", forces)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 
@@ -69,13 +68,7 @@ def parse_assignment(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise ValueError(f"--set expects NAME=VALUE, got {text!r}")
-    try:
-        number = float(value)
-    except ValueError:
-        raise ValueError(f"--set {name}: {value!r} is not a number") from None
-    if not math.isfinite(number):
-        raise ValueError(f"--set {name}: {value!r} is not finite")
-    return name.strip(), number
+    return name.strip(), cells.parse_number(value, f"--set {name}")
 
 
 def cell_from_args(args) -> cells.Cell:
