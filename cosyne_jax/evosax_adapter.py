@@ -60,9 +60,12 @@ def _evosax_numpy():
 @functools.lru_cache(maxsize=64)
 def _algorithm(name: str, population_size: int, num_weights: int):
     algorithms = _evosax()
-    return algorithms.distribution_based_algorithms[name](
-        population_size=population_size, solution=jnp.zeros((num_weights,))
-    )
+    # Cached across calls: build it from concrete arrays even when first asked inside a trace,
+    # or the cache would keep that trace's tracers (UnexpectedTracerError on the next call).
+    with jax.ensure_compile_time_eval():
+        return algorithms.distribution_based_algorithms[name](
+            population_size=population_size, solution=jnp.zeros((num_weights,))
+        )
 
 
 @dataclasses.dataclass(frozen=True)

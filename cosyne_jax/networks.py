@@ -116,15 +116,21 @@ class FeedForward:
 
 @dataclasses.dataclass(frozen=True)
 class FullyRecurrent:
-    """H fully connected logistic units; unit 1 is the output (ESP's FR network)."""
+    """H fully connected logistic units; unit 1 is the output (ESP's FR network).
+
+    ``relax``: synchronous updates per decision, all with the same input (G07 CoSyNE: 1; the ESP
+    lineage's code: 2).
+    """
 
     num_inputs: int
     num_units: int
+    relax: int = 1
     kind: str = dataclasses.field(default="fully_recurrent", init=False)
 
     def __post_init__(self):
         checks.check_int("num_inputs", self.num_inputs, minimum=1)
         checks.check_int("num_units", self.num_units, minimum=1)
+        checks.check_int("relax", self.relax, minimum=1, maximum=100)
 
     @property
     def num_weights(self) -> int:
@@ -148,7 +154,10 @@ class FullyRecurrent:
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         w_in, w_rec = self._split(weights)
-        a = jax.nn.sigmoid(w_in @ obs.astype(weights.dtype) + w_rec @ carry.astype(weights.dtype))
+        drive = w_in @ obs.astype(weights.dtype)
+        a = carry.astype(weights.dtype)
+        for _ in range(self.relax):
+            a = jax.nn.sigmoid(drive + w_rec @ a)
         return a.astype(carry.dtype), a[0]
 
 

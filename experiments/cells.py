@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from cosyne_jax import cosyne, networks
-from experiments import paper
+from experiments import methods, paper
 from physics import checks, tasks
 from physics import fitness as fitness_lib
 
@@ -29,7 +29,6 @@ ROWS = {
     "2b": ("2b", "standard"),
     "2b-damping": ("2b", "damping"),
 }
-METHODS = ("cosyne", "evosax:<Strategy>")
 # Static settings (each value compiles its own program) and their defaults.
 STATIC = {
     "network": "one-unit",
@@ -83,6 +82,10 @@ class Cell:
         checks.check_choice("preset", self.preset, tuple(cosyne.PRESETS))
         if self.method != "cosyne" and self.preset != "default":
             raise ValueError(f"preset {self.preset!r} is a CoSyNE preset; {self.method} has none")
+        if methods.is_baseline(self.method):
+            _check_options(self.method, self.static)
+            self._check_traced()
+            return
         allowed = COSYNE_STATIC if self.method == "cosyne" else EVOSAX_STATIC
         for name, value in self.static.items():
             checks.check_choice("setting", name, tuple(STATIC))
@@ -95,6 +98,9 @@ class Cell:
             else:
                 low = MIN_POPULATION if name == "population_size" else MIN_SUBPOP
                 checks.check_int(name, value, minimum=low, maximum=100_000)
+        self._check_traced()
+
+    def _check_traced(self) -> None:
         for name, value in self.traced.items():
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"setting {name} must be a finite number, got {value!r}")
@@ -105,6 +111,8 @@ class Cell:
 
     def setting(self, name: str):
         """A static setting: the cell's own, else its preset's, else the global default."""
+        if methods.is_baseline(self.method):
+            return self.static.get(name, methods.options(self.method).get(name))
         if self.static.get(name) is not None:
             return self.static[name]
         return cosyne.PRESETS[self.preset]["switches"].get(name, STATIC[name])
@@ -124,8 +132,72 @@ def parse_number(text: str, where: str) -> float:
     return value
 
 
+def _check_options(method: str, values: dict) -> None:
+    """A baseline's static options: known names, values of the default's type."""
+    known = methods.options(method)
+    for name, value in values.items():
+        if name not in known:
+            allowed = ", ".join(known) or "none"
+            raise ValueError(f"method {method!r} has no option {name!r}; its options: {allowed}")
+        want = type(known[name])
+        if known[name] is not None and not isinstance(value, want):
+            raise ValueError(f"option {name} of {method} must be a {want.__name__}, got {value!r}")
+
+
+def parse_option(method: str, text: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` for a baseline's static option, the value read as its default's type."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ValueError(f"--option expects NAME=VALUE, got {text!r}")
+    if not methods.is_baseline(method):
+        raise ValueError(f"--option is for the baselines ({', '.join(_baselines())}), not {method}")
+    known = methods.options(method)
+    if name not in known:
+        allowed = ", ".join(known) or "none"
+        raise ValueError(f"method {method!r} has no option {name!r}; its options: {allowed}")
+    default = known[name]
+    if default is None:  # a size chosen per task unless given: a whole number
+        default = 0
+    try:
+        if isinstance(default, bool):
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return name, value.lower() in ("true", "1")
+        if isinstance(default, int):
+            return name, int(value)
+        if isinstance(default, float):
+            return name, parse_number(value, f"--option {name}")
+    except ValueError:
+        kind = type(default).__name__
+        raise ValueError(f"--option {name}: {value!r} is not a valid {kind}") from None
+    return name, value
+
+
+def static_names(method: str) -> tuple[str, ...]:
+    """The settings of `method` that compile their own program (a sweep groups by them)."""
+    if methods.is_baseline(method):
+        return tuple(methods.options(method))
+    return tuple(STATIC)
+
+
+def as_option(method: str, name: str, value):
+    """A grid value for a static setting, as the setting's type (grids parse numbers as floats)."""
+    if methods.is_baseline(method):
+        default = methods.options(method).get(name)
+        if isinstance(default, bool) or not isinstance(default, int):
+            return value
+        if isinstance(value, float) and value == int(value):
+            return int(value)
+    return value
+
+
+def _baselines() -> tuple[str, ...]:
+    return tuple(n for n in methods.names() if methods.is_baseline(n))
+
+
 def check_method(method: str) -> str:
-    if method == "cosyne":
+    if method in methods.METHODS:
         return method
     if method.startswith("evosax:") and len(method) > len("evosax:"):
         from cosyne_jax import evosax_adapter
@@ -137,12 +209,21 @@ def check_method(method: str) -> str:
                 + ", ".join(evosax_adapter.available())
             )
         return method
-    raise ValueError(f"unknown method {method!r}: use 'cosyne' or 'evosax:<Strategy>'")
+    raise ValueError(
+        f"unknown method {method!r}; methods: {', '.join(methods.names())}, or evosax:<Strategy> "
+        "(cosyne-jax methods lists them)"
+    )
 
 
 def traced_names(method: str) -> tuple[str, ...]:
     """The names a grid may vary without recompiling, for this method."""
-    hp = cosyne.HPARAM_FIELDS if method == "cosyne" else ("init_range", *_evosax_fields(method))
+    if method == "cosyne":
+        hp = cosyne.HPARAM_FIELDS
+    elif methods.is_baseline(method):
+        strategy, _ = methods.module(method).make(tasks.make("1a"))
+        hp = tuple(f.name for f in dataclasses.fields(strategy.default_params()))
+    else:
+        hp = ("init_range", *_evosax_fields(method))
     return (*hp, *PHYSICS)
 
 
@@ -158,6 +239,9 @@ def build(cell: Cell):
     from cosyne_jax import evosax_adapter
 
     task = tasks.make(cell.task)
+    if methods.is_baseline(cell.method):
+        strategy, net = methods.module(cell.method).make(task, **cell.static)
+        return strategy, net, task
     net = networks.for_task(task, cell.setting("network"))
     if cell.method == "cosyne":
         m = cell.setting("subpop_size") or paper.SUBPOP_SIZE[cell.task]
@@ -197,6 +281,8 @@ def hyperparameters(strategy, cell: Cell, values: dict | None = None):
     if cell.method == "cosyne":
         _, preset_hp = cosyne.preset(cell.preset)
         return strategy.default_params().replace(**(preset_hp | hp_values))
+    if methods.is_baseline(cell.method):
+        return strategy.default_params().replace(**hp_values)
     init_range = hp_values.pop("init_range", 0.0)
     return strategy.default_params(init_range=init_range, **hp_values)
 

@@ -9,11 +9,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from experiments.commands import animate, physics_demo, replay, reproduce, solve, sweep
+from experiments.commands import (
+    animate,
+    methods,
+    physics_demo,
+    replay,
+    reproduce,
+    solve,
+    sweep,
+)
 
 COMMANDS = {
     "physics-demo": (physics_demo, "a linear regulator balancing two poles (task 2a)"),
-    "solve": (solve, "run CoSyNE (or an evosax strategy) on a task over many seeds"),
+    "solve": (solve, "run CoSyNE (or a baseline, or an evosax strategy) over many seeds"),
+    "methods": (methods, "the methods --method takes: paper rows, sources, options"),
     "replay": (replay, "replay a controller file in float64"),
     "animate": (animate, "a controller file as a GIF and a trajectory plot"),
     "reproduce": (reproduce, "the paper's Tables 1-4: every row x method, a report"),

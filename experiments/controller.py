@@ -25,9 +25,9 @@ EQUATIONS = {
         "y = logistic(sum_k hidden_output[0][k] * h[k] + output_bias[0])"
     ),
     "fully_recurrent": (
-        "a[k](t) = logistic(sum_j input[k][j] * u[j](t) + sum_i recurrent[k][i] * a[i](t-1)), "
-        "all units updated together from a(t-1); a(0) = 0 at the start of every episode; "
-        "y = a[0](t)"
+        "a[k] = logistic(sum_j input[k][j] * u[j](t) + sum_i recurrent[k][i] * a[i]), all units "
+        "updated together from the previous a, 'relax' times per decision with the same input "
+        "u(t) (1 if absent); a = 0 at the start of every episode; y = a[0] after the updates"
     ),
 }
 
@@ -63,6 +63,8 @@ def describe_task(task: tasks.Task, params=None) -> dict[str, Any]:
 def to_dict(
     network, weights, task: tasks.Task, extra: dict | None = None, params=None
 ) -> dict[str, Any]:
+    if hasattr(network, "compact"):  # a masked ESP-lineage network: store its active units
+        network, weights = network.compact(weights)
     w = np.asarray(weights, np.float64)
     mats = {k: np.asarray(v, np.float64).tolist() for k, v in network.matrices(w).items()}
     net = {
@@ -77,7 +79,7 @@ def to_dict(
     if network.kind == "feed_forward":
         net.update(num_hidden=network.num_hidden, output_bias=network.output_bias)
     if network.kind == "fully_recurrent":
-        net.update(num_units=network.num_units)
+        net.update(num_units=network.num_units, relax=network.relax)
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -196,7 +198,9 @@ def load(path) -> tuple[Any, np.ndarray, tasks.Task]:
                 inputs, hidden, bool(_get(data, "network.output_bias", path))
             )
         elif kind == "fully_recurrent":
-            net = networks.FullyRecurrent(inputs, _integer(data, "network.num_units", path))
+            units = _integer(data, "network.num_units", path)
+            relax = _integer(data, "network.relax", path) if "relax" in data["network"] else 1
+            net = networks.FullyRecurrent(inputs, units, relax=relax)
         else:
             raise ValueError(f"{path}: unknown network 'kind' {kind!r}")
         w = _numbers(data, "network.flat_weights", path, net.num_weights)

@@ -78,11 +78,13 @@ class Plan:
 
     configs: tuple[dict, ...]
     batches: tuple[tuple[int, ...], ...]  # configuration indices, all one group each
+    method: str = "cosyne"
 
 
 def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
     """Expand and validate the grid (before any tracing) and cut it into batches."""
-    allowed = set(cells.STATIC) | set(cells.traced_names(base.method))
+    static = cells.static_names(base.method)
+    allowed = set(static) | set(cells.traced_names(base.method))
     for name in grid:
         if name not in allowed:
             raise ValueError(
@@ -102,7 +104,7 @@ def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
     groups: dict[tuple, list[int]] = {}
     for i, config in enumerate(configs):
         cells.inputs(cell_for(base, config))  # validates static values and ranges
-        key = tuple(sorted((k, str(v)) for k, v in config.items() if k in cells.STATIC))
+        key = tuple(sorted((k, str(v)) for k, v in config.items() if k in static))
         groups.setdefault(key, []).append(i)
     per_batch = max(1, batch_runs // seeds)
     batches = []
@@ -110,10 +112,13 @@ def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
         count = math.ceil(len(members) / per_batch)
         size = math.ceil(len(members) / count)  # balanced batches: padding < one batch's worth
         batches += [tuple(members[j : j + size]) for j in range(0, len(members), size)]
-    return Plan(configs, tuple(batches))
+    return Plan(configs, tuple(batches), base.method)
 
 
 def cell_for(base: cells.Cell, config: dict) -> cells.Cell:
-    static = dict(base.static) | {k: v for k, v in config.items() if k in cells.STATIC}
-    traced = dict(base.traced) | {k: v for k, v in config.items() if k not in cells.STATIC}
+    names = cells.static_names(base.method)
+    static = dict(base.static) | {
+        k: cells.as_option(base.method, k, v) for k, v in config.items() if k in names
+    }
+    traced = dict(base.traced) | {k: v for k, v in config.items() if k not in names}
     return base.replace(static=static, traced=traced)

@@ -164,3 +164,39 @@ def progress_plot(cells: list[dict], path, title: str = "") -> str | None:
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+def runtime_plot(cells: list[dict], path, title: str = "") -> str | None:
+    """Fraction of runs solved against evaluations, per method (COCO's runtime distribution).
+
+    Each method's curve steps up at every solved run's evaluation count; unsolved runs never
+    reach it, so a curve ends below 1 by the share of runs that failed. The paper's mean for the
+    method is marked on its curve's colour as a dotted vertical line.
+    """
+    plt = _pyplot()
+    if plt is None or not cells:
+        return None
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for k, cell in enumerate(cells):
+        ev = np.asarray(cell["evaluations"], float)
+        ok = np.asarray(cell["solved"], bool)
+        if not ev.size:
+            continue
+        xs = np.sort(ev[ok])
+        frac = np.arange(1, xs.size + 1) / ev.size
+        label = f"{cell['method']} ({ok.sum()}/{ev.size})"
+        if xs.size:
+            ax.step(np.r_[xs[0], xs], np.r_[0.0, frac], where="post", color=f"C{k}", label=label)
+        else:
+            ax.plot([], [], color=f"C{k}", label=label)
+        if cell.get("paper_mean_evaluations"):
+            ax.axvline(cell["paper_mean_evaluations"], color=f"C{k}", ls=":", lw=1)
+    _log_axis(ax, "x")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("evaluations (dotted: the paper's mean for the method of that colour)")
+    ax.set_ylabel("fraction of runs solved")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower right")
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

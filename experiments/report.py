@@ -64,6 +64,30 @@ def _fmt(v) -> str:
     return "-" if v is None else f"{v:,.0f}"
 
 
+def ranks(mine: list[dict], row: str) -> list[str]:
+    """The methods of a row ranked by mean evaluations, the paper's order beside ours."""
+    ours = [r for r in mine if r.get("paper_mean_evaluations")]
+    if len(ours) < 2:
+        return []
+    by_paper = sorted(ours, key=lambda r: r["paper_mean_evaluations"])
+    by_ours = sorted(ours, key=lambda r: r["mean_evaluations"])
+    name = lambda r: paper_name(r["method"])
+    return [
+        "Rank by mean evaluations, fewest first, over the methods run here: paper "
+        + " < ".join(name(r) for r in by_paper)
+        + "; ours "
+        + " < ".join(name(r) for r in by_ours)
+        + ("" if by_paper == by_ours else " (the order differs)")
+        + "."
+    ]
+
+
+def paper_name(method: str) -> str:
+    from experiments import methods
+
+    return methods.paper_name(method) or method
+
+
 def report(results: list[dict], figures: dict, total_s: float, out: Path) -> str:
     lines = [
         "# CoSyNE reproduction: Gomez, Schmidhuber & Miikkulainen (2008), Tables 1-4",
@@ -80,21 +104,25 @@ def report(results: list[dict], figures: dict, total_s: float, out: Path) -> str
         lines += [
             f"## Table {paper.TABLE_NUMBER[row]}, {row}: {ROW_TITLES[row]}",
             "",
-            "| method | evaluations (mean +- sd) | median | solved | ERT | wall per run | paper |",
-            "|---|---|---|---|---|---|---|",
+            "| method | evaluations (mean +- sd) | median | solved | ERT | budget | wall per run "
+            "| paper |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for r in mine:
             per_run = r["wall_s"] / max(r["runs"], 1)
+            budget = r.get("config", {}).get("max_evaluations")
             lines.append(
                 f"| {r['method']} | {r['mean_evaluations']:,.0f} +- {r['sd_evaluations']:,.0f} "
                 f"| {r['median_evaluations']:,.0f} | {r['solved_count']}/{r['runs']} "
-                f"| {_fmt(r['ert'])} | {per_run * 1000:.0f} ms "
+                f"| {_fmt(r['ert'])} | {_fmt(budget)} | {per_run * 1000:.0f} ms "
                 f"| {_fmt(r.get('paper_mean_evaluations'))} |"
             )
         published = ", ".join(f"{m} {v:,}" for m, v, _ in paper.TABLES[row])
         lines += [
             "",
             f"The paper's Table {paper.TABLE_NUMBER[row]} (mean evaluations): {published}.",
+            "",
+            *ranks(mine, row),
         ]
         for fig in figures.get(row, []):
             if fig:

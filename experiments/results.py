@@ -50,10 +50,18 @@ def summarize(evals, solved) -> dict:
     )
 
 
+def hparam_leaves(hp) -> dict:
+    """Every hyperparameter by its field name (the last attribute of its pytree path)."""
+    out = {}
+    for path, leaf in jax.tree_util.tree_flatten_with_path(hp)[0]:
+        names = [p.name for p in path if isinstance(p, jax.tree_util.GetAttrKey)]
+        out[names[-1] if names else jax.tree_util.keystr(path)] = np.asarray(leaf).tolist()
+    return out
+
+
 def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_evals, params):
     """The results JSON's ``config``: everything needed to rerun the cell."""
-    fields = dict(vars(hp.inner), init_range=hp.init_range) if hasattr(hp, "inner") else vars(hp)
-    hp_leaves = {k: np.asarray(v).tolist() for k, v in fields.items()}
+    hp_leaves = hparam_leaves(hp)
     if hasattr(strategy, "config"):
         strat = dataclasses.asdict(strategy.config)
     else:

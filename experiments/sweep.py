@@ -70,7 +70,8 @@ def _batch_inputs(base, plan_: Plan, index: int, seeds: int, seed: int):
 
 
 def _same_group(plan_: Plan, a, b) -> bool:
-    static = lambda i: {k: v for k, v in plan_.configs[i].items() if k in cells.STATIC}
+    names = cells.static_names(plan_.method)
+    static = lambda i: {k: v for k, v in plan_.configs[i].items() if k in names}
     return static(a[0]) == static(b[0])
 
 

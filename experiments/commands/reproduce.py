@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from cosyne_jax import cosyne
-from experiments import cells, plots, report, results
+from experiments import cells, methods, plots, report, results
 from experiments.commands.solve import check_run_arguments, parse_assignment
 from experiments.io import check_output_folder, write_json_atomic, write_text_atomic
 from physics import checks
@@ -26,10 +26,19 @@ OUTPUTS = ("cells", "report.md")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rows", default=",".join(cells.ROWS), help="comma-separated table rows")
-    p.add_argument("--methods", default="cosyne", help="e.g. cosyne,evosax:CMA_ES,evosax:SNES")
+    p.add_argument(
+        "--methods",
+        default="paper",
+        help="'paper' (default: every method the paper reports for each row; cosyne-jax methods) "
+        "or a list, e.g. cosyne,esp,evosax:CMA_ES (each on every row)",
+    )
     p.add_argument("--seeds", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-evals", type=int, default=100_000, help="budget per run")
+    p.add_argument(
+        "--max-evals",
+        type=int,
+        help="budget per run (default per cell: 20x the paper's mean, at least 100,000)",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="skip cells already in --out")
     p.add_argument(
@@ -71,24 +80,36 @@ def cells_of(args) -> list[cells.Cell]:
     rows = _split(args.rows, "rows")
     for row in rows:
         checks.check_choice("--rows entry", row, tuple(cells.ROWS))
-    methods = _split(args.methods, "methods")
-    for m in methods:
+    paper_rows = args.methods.strip() == "paper"
+    chosen = methods.names() if paper_rows else _split(args.methods, "methods")
+    for m in chosen:
         cells.check_method(m)
     settings = _settings(args)
     for m in settings:
-        if m not in methods:
+        if m not in chosen:
             raise ValueError(f"--set names method {m!r}, which is not in --methods")
     out = []
     for row in rows:
         task, fitness = cells.ROWS[row]
-        for m in methods:
+        for m in methods.for_row(row) if paper_rows else chosen:
             preset = args.preset if m == "cosyne" else "default"
             out.append(cells.Cell(task, fitness, m, traced=settings.get(m, {}), preset=preset))
     return out
 
 
+def budget(args, cell: cells.Cell) -> int:
+    """The cell's budget per run: ``--max-evals``, or the method's default for the row."""
+    if args.max_evals is not None:
+        return args.max_evals
+    return methods.default_budget(cell.method, cell.row)
+
+
 def check(args) -> None:
-    check_run_arguments(args)
+    if args.max_evals is None:
+        args_for_checks = argparse.Namespace(**{**vars(args), "max_evals": 1})
+        check_run_arguments(args_for_checks)
+    else:
+        check_run_arguments(args)
     for cell in cells_of(args):
         cells.inputs(cell)
     out = check_output_folder(args.out, "--out")
@@ -129,7 +150,7 @@ def run(args) -> int:
     # compiler and the simulation then use both cores.
     ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
     for c in pending[1:]:
-        ahead.submit(results.precompile, c, args.seeds, args.seed, args.max_evals)
+        ahead.submit(results.precompile, c, args.seeds, args.seed, budget(args, c))
     try:
         for k, cell in enumerate(todo, 1):
             head = f"[{k}/{len(todo)}] {cell.row} {cell.method}"
@@ -145,7 +166,7 @@ def run(args) -> int:
                     last[0] = now
                     print(f"{head}: {line.strip()}", flush=True)
 
-            res, *_ = results.run_cell(cell, args.seeds, args.seed, args.max_evals, 5, log=log)
+            res, *_ = results.run_cell(cell, args.seeds, args.seed, budget(args, cell), 5, log=log)
             write_json_atomic(report.cell_file(out, cell), res)
             found.append(res)
             ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
@@ -162,6 +183,7 @@ def run(args) -> int:
     for row in dict.fromkeys(c.row for c in todo):
         mine = [r for r in found if r["row"] == row]
         figures[row] = [
+            plots.runtime_plot(mine, out / f"{row}_runtime.png", title=f"task {row}"),
             plots.evaluations_plot(mine, out / f"{row}_evaluations.png", title=f"task {row}"),
             plots.progress_plot(mine, out / f"{row}_progress.png", title=f"task {row}"),
         ]

@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from cosyne_jax import cosyne, networks
-from experiments import cells, controller, results
+from experiments import cells, controller, methods, results
 from experiments.io import check_output_file, write_json_atomic
 from physics import checks, tasks
 from physics import fitness as fitness_lib
@@ -23,10 +23,17 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
     """The arguments every job that runs cells shares (solve, sweep)."""
     p.add_argument("--task", choices=tasks.TASKS, default="2b")
     p.add_argument("--fitness", choices=fitness_lib.FITNESSES, default="standard")
-    p.add_argument("--method", default="cosyne", help="cosyne (default) or evosax:<Strategy>")
+    p.add_argument(
+        "--method",
+        default="cosyne",
+        help="cosyne (default), a baseline (rwg, cne, esp, sane, ep, cmaes) or evosax:<Strategy>; "
+        "cosyne-jax methods lists them",
+    )
     p.add_argument("--seeds", type=int, default=default_seeds, help="independent runs")
     p.add_argument("--seed", type=int, default=0, help="base seed; run i uses fold_in(seed, i)")
-    p.add_argument("--network", choices=networks.READINGS, default="one-unit")
+    p.add_argument(
+        "--network", choices=networks.READINGS, help="CoSyNE's and evosax's network (one-unit)"
+    )
     p.add_argument("--subpop-size", type=int, help="CoSyNE's m (default: 20 one pole, 30 two)")
     p.add_argument("--population-size", type=int, help="evosax lambda (default 4 + 3 ln n)")
     p.add_argument(
@@ -47,12 +54,24 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         help="any traced setting: a hyperparameter (evosax ones too, e.g. std_init) or a physics "
         "constant (e.g. short_pole_half_length=0.1)",
     )
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a static option of a baseline (cosyne-jax methods lists them), e.g. grow=false",
+    )
     p.add_argument("--damping-variant", choices=fitness_lib.DAMPING_VARIANTS, default="state")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_cell_arguments(p)
-    p.add_argument("--max-evals", type=int, default=300_000, help="budget per run")
+    p.add_argument(
+        "--max-evals",
+        type=int,
+        help="budget per run (default 300,000; for a baseline 20x the paper's mean, at least "
+        "100,000)",
+    )
     p.add_argument("--json", help="write the results JSON here")
     p.add_argument("--save-best", help="write the fastest run's solver as a controller file")
     p.add_argument("--mutation-rate", type=float)
@@ -82,6 +101,14 @@ def cell_from_args(args) -> cells.Cell:
         population_size=args.population_size,
     )
     static = {k: v for k, v in static.items() if v is not None}
+    if methods.is_baseline(args.method):
+        if static:
+            flags = ", ".join("--" + k.replace("_", "-") for k in static)
+            verb = "does" if len(static) == 1 else "do"
+            raise ValueError(f"{flags} {verb} not apply to {args.method}; use --option NAME=VALUE")
+        static = dict(cells.parse_option(args.method, text) for text in args.option)
+    elif args.option:
+        raise ValueError(f"--option is for the baseline methods, not {args.method}")
     traced = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k, None) is not None}
     traced.update(parse_assignment(a) for a in args.set)
     return cells.Cell(
@@ -117,7 +144,16 @@ def check_cell(args) -> cells.Cell:
     return cell
 
 
+def default_budget(args) -> int:
+    if methods.is_baseline(args.method):
+        row = args.task + ("-damping" if args.fitness == "damping" else "")
+        return methods.default_budget(args.method, row)
+    return 300_000
+
+
 def check(args) -> None:
+    if args.max_evals is None:
+        args.max_evals = default_budget(args)
     check_run_arguments(args)
     checks.check_int("--progress-every", args.progress_every, minimum=1)
     check_output_file(args.json, "--json")

@@ -21,7 +21,17 @@ import pytest
 from experiments import cli
 
 SOLVE = ["solve", "--task", "1a", "--seeds", "2", "--max-evals", "200"]
-REPRODUCE = ["reproduce", "--rows", "1a", "--seeds", "2", "--max-evals", "200"]
+REPRODUCE = [
+    "reproduce",
+    "--rows",
+    "1a",
+    "--methods",
+    "cosyne",
+    "--seeds",
+    "2",
+    "--max-evals",
+    "200",
+]
 SWEEP = ["sweep", "--task", "1a", "--grid", "mutation_rate=0.3", "--seeds", "2"]
 SWEEP += ["--max-evals", "200"]
 

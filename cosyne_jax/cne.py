@@ -1,0 +1,367 @@
+"""CNE: conventional neuroevolution of whole networks (Gomez et al. 2008, Section 5.2; Appendix B).
+
+The authors' single-population baseline, "like ESP except that it evolves at the network level":
+one population of N complete networks, each network one chromosome (its neurons' genes laid end to
+end in ESP's layout, ``cosyne_jax.neuron_nets``), real-valued genes, rank selection and burst
+mutation (Section 5.2 names these as its differences from Wieland 1991). Appendix B gives
+N = 200 / 200 / 400 / 1000 networks (1a, 1b, 2a, 2b), 5 hidden units (a random size in 1..9 for
+2b), a burst after 10 / 10 / 10 / 15 generations without a new best, and a 40 % mutation rate;
+every network is evaluated once per generation. The rest is ESP's operators applied to whole
+networks (Gomez & Miikkulainen 1997; Gomez 2003), as this module reads them:
+
+* ``tell``: rank the networks (stable, best first). The top quarter (nb = N // 4) breeds: rank j
+  mates a rank drawn from [0, nb) for j = 0 and from [0, j) otherwise (``ga.find_mates``); one-point
+  crossover gives two children, and the 2 nb children overwrite the bottom half. Each child, with
+  probability ``mutation_rate``, gets one random gene += Cauchy(0.3) redrawn while |d| > 10.
+* Burst: when the best fitness ever has not improved for ``burst_threshold`` generations, every
+  network := the best network ever + Cauchy(0.3) on each of its genes in use (ESP's ``deltify``), in
+  place of that generation's recombination.
+* Initial genes U[-6, 6] (the ESP code's range).
+
+The paper is silent on the crossover cut; the default ``crossover="whole"`` cuts once anywhere in
+the genes of the units in use, ``"segment"`` cuts each neuron's gene separately (both parents
+aligned unit by unit). ``mutation="per-weight"`` reads the 40 % as a per-gene rate instead. A
+run's network size H (Appendix B's "rand [1..9]" for 2b) is drawn once at ``init``; whether a
+burst draws a new one is not stated (``redraw_size_on_burst``). Sizes are unit masks in the weight
+vector's tail, never shapes, so seeds of different H run in one program; the mask is never crossed
+or mutated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import ga, neuron_nets, operators
+from physics import checks
+
+Array = jax.Array
+
+PAPER_NAME = "CNE"
+SECTION = "Section 5.2; Appendix B; Wieland (1991); Gomez & Miikkulainen (1997); Gomez (2003)"
+CROSSOVERS = ("whole", "segment")
+MUTATIONS = ("one-gene", "per-weight")
+OPTIONS = {"crossover": "whole", "mutation": "one-gene", "redraw_size_on_burst": False}
+
+# Appendix B, per task: (networks, smallest size, largest size, burst threshold).
+TASK_SETTINGS = {
+    "1a": (200, 5, 5, 10),
+    "1b": (200, 5, 5, 10),
+    "2a": (400, 5, 5, 10),
+    "2b": (1000, 1, 9, 15),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class CneConfig:
+    """Static CNE settings (shapes and switches). Changing one recompiles.
+
+    Attributes:
+      gene_length: G, genes per neuron (the network's ``gene_length``).
+      max_units: U, unit slots per network; the weight vector is U * G genes then U mask entries.
+      num_networks: N, networks per generation.
+      min_units, max_units_drawn: a run's size H is drawn uniformly from
+        {min_units, ..., max_units_drawn} (Appendix B: 5 and 5, or 1 and 9 for 2b).
+      burst_threshold: the default of the hyperparameter ``burst_threshold`` (Appendix B).
+      crossover: ``"whole"`` (one cut in the genes in use) or ``"segment"`` (one cut per neuron).
+      mutation: ``"one-gene"`` (ESP: one gene per mutated child) or ``"per-weight"``.
+      redraw_size_on_burst: whether a burst draws a new size H.
+    """
+
+    gene_length: int
+    max_units: int
+    num_networks: int = 200
+    min_units: int = 5
+    max_units_drawn: int = 5
+    burst_threshold: int = 10
+    crossover: str = "whole"
+    mutation: str = "one-gene"
+    redraw_size_on_burst: bool = False
+
+    def __post_init__(self):
+        checks.check_int("gene_length", self.gene_length, minimum=1)
+        checks.check_int("max_units", self.max_units, minimum=1, maximum=64)
+        checks.check_int("num_networks", self.num_networks, minimum=4)
+        checks.check_int("min_units", self.min_units, minimum=1, maximum=self.max_units)
+        checks.check_int(
+            "max_units_drawn", self.max_units_drawn, minimum=self.min_units, maximum=self.max_units
+        )
+        checks.check_int("burst_threshold", self.burst_threshold, minimum=1)
+        checks.check_choice("crossover", self.crossover, CROSSOVERS)
+        checks.check_choice("mutation", self.mutation, MUTATIONS)
+        if not isinstance(self.redraw_size_on_burst, bool):
+            raise ValueError(
+                f"redraw_size_on_burst must be True or False, got {self.redraw_size_on_burst!r}"
+            )
+
+    @property
+    def num_genes(self) -> int:
+        return self.max_units * self.gene_length
+
+    @property
+    def num_weights(self) -> int:
+        return self.num_genes + self.max_units
+
+    @property
+    def num_breed(self) -> int:
+        """nb = N // 4, the top quarter."""
+        return self.num_networks // 4
+
+
+@dataclasses.dataclass(frozen=True)
+class CneParams:
+    """Traced hyperparameters (a pytree: vmap over it for sweeps); defaults are the paper's.
+
+    ``mutation_rate`` is Appendix B's 40 %; the Cauchy scale 0.3 and cut 10 and the initial range
+    6 are the ESP code's; ``burst_threshold`` is per task (``CneConfig.burst_threshold`` gives the
+    strategy's default).
+    """
+
+    mutation_rate: float | Array = 0.4
+    cauchy_scale: float | Array = 0.3
+    cauchy_cut: float | Array = 10.0
+    init_range: float | Array = 6.0
+    burst_scale: float | Array = 0.3
+    burst_threshold: int | Array = 10
+
+    def replace(self, **changes) -> CneParams:
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
+
+
+def check_params(hparams: CneParams) -> CneParams:
+    """Raise ValueError naming the field unless every concrete value is in its range.
+
+    Not run in the constructor: JAX rebuilds the pytree with tracers and placeholders as leaves.
+    """
+    if not isinstance(hparams, CneParams):
+        raise TypeError(f"hparams must be CneParams, got {type(hparams).__name__}")
+    if checks.is_concrete(hparams.mutation_rate):
+        checks.check_finite("mutation_rate", hparams.mutation_rate)
+        rate = np.asarray(hparams.mutation_rate, np.float64)
+        if np.any(rate < 0) or np.any(rate > 1):
+            raise ValueError(f"mutation_rate must lie in [0, 1], got {hparams.mutation_rate}")
+    for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "burst_threshold"):
+        checks.check_positive(name, getattr(hparams, name))
+    checks.check_integral("burst_threshold", hparams.burst_threshold)
+    return hparams
+
+
+HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(CneParams))
+jax.tree_util.register_dataclass(CneParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class CneState:
+    """Evolving state of one run (no PRNG key inside).
+
+    Attributes:
+      population: (N, num_weights) networks: genes, then the run's unit mask.
+      num_units: () int32, the run's network size H (its first H slots are active).
+      evaluate: (N,) rows the next ``ask`` hands out (all of them: one evaluation each).
+      best_weights, best_fitness: best network ever evaluated.
+      stagnant: generations since ``best_fitness`` last improved (or since the last burst).
+      generation: generations told so far.
+      resets: bursts so far.
+    """
+
+    population: Array
+    num_units: Array
+    evaluate: Array
+    best_weights: Array
+    best_fitness: Array
+    stagnant: Array
+    generation: Array
+    resets: Array
+
+
+jax.tree_util.register_dataclass(
+    CneState, data_fields=[f.name for f in dataclasses.fields(CneState)], meta_fields=[]
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cne:
+    """The strategy: a pure (init, ask, tell) triple over a static config."""
+
+    config: CneConfig
+
+    @property
+    def population_size(self) -> int:
+        return self.config.num_networks
+
+    @property
+    def num_weights(self) -> int:
+        return self.config.num_weights
+
+    def default_params(self) -> CneParams:
+        """The paper's values, with this task's burst threshold."""
+        return CneParams(burst_threshold=self.config.burst_threshold)
+
+    def check_params(self, hparams: CneParams) -> CneParams:
+        """``check_params`` (module level): the solve loop calls it before tracing."""
+        return check_params(hparams)
+
+    # Helpers over the gene part (N, U * G) of the population.
+
+    def _draw_units(self, key: Array) -> Array:
+        cfg = self.config
+        return jax.random.randint(key, (), cfg.min_units, cfg.max_units_drawn + 1, jnp.int32)
+
+    def _gene_mask(self, num_units: Array) -> Array:
+        # Units in use are the leading slots, so their genes are the leading H * G genes.
+        return jnp.arange(self.config.num_genes) < num_units * self.config.gene_length
+
+    def _pack(self, genes: Array, num_units: Array) -> Array:
+        mask = neuron_nets.unit_mask(num_units, self.config.max_units, genes.dtype)
+        tail = jnp.broadcast_to(mask, (genes.shape[0], self.config.max_units))
+        return jnp.concatenate([genes, tail], axis=1)
+
+    def init(self, key: Array, hparams: CneParams) -> CneState:
+        cfg = self.config
+        key_genes, key_units = jax.random.split(key)
+        dtype = jnp.zeros(()).dtype
+        scale = jnp.asarray(hparams.init_range, dtype)
+        genes = jax.random.uniform(key_genes, (cfg.num_networks, cfg.num_genes), dtype, -1.0, 1.0)
+        num_units = self._draw_units(key_units)
+        pop = self._pack(genes * scale, num_units)
+        return CneState(
+            population=pop,
+            num_units=num_units,
+            evaluate=jnp.ones((cfg.num_networks,), bool),
+            best_weights=pop[0],
+            best_fitness=jnp.array(-jnp.inf, jnp.float32),
+            stagnant=jnp.array(0, jnp.int32),
+            generation=jnp.array(0, jnp.int32),
+            resets=jnp.array(0, jnp.int32),
+        )
+
+    def ask(self, key: Array, state: CneState, hparams: CneParams) -> tuple[Array, CneState]:
+        del key, hparams
+        return state.population, state
+
+    def _breed(self, key: Array, ranked: Array, num_units: Array) -> Array:
+        cfg = self.config
+        nb, u, g = cfg.num_breed, cfg.max_units, cfg.gene_length
+        if cfg.crossover == "whole":
+            return ga.breed(key, ranked, nb, num_units * g)
+        # Per neuron: one mate per pair, as in ``ga.breed``, and an independent cut in each unit.
+        key_mates, key_cut = jax.random.split(key)
+        mates = ga.find_mates(key_mates, nb)
+        keys = jax.random.split(key_cut, (nb, u))
+        units = ranked.reshape(-1, u, g)
+        per_unit = jax.vmap(ga.one_point_crossover)
+        c1, c2 = jax.vmap(per_unit)(keys, units[:nb], units[mates])
+        return jnp.stack([c1, c2], axis=1).reshape(2 * nb, u * g)
+
+    def _mutate(self, key: Array, genes: Array, num_units: Array, hparams: CneParams) -> Array:
+        cfg = self.config
+        n = cfg.num_networks
+        children = jnp.arange(n) >= n - 2 * cfg.num_breed
+        if cfg.mutation == "one-gene":
+            return ga.mutate_one_gene(
+                key,
+                genes,
+                hparams.mutation_rate,
+                hparams.cauchy_scale,
+                hparams.cauchy_cut,
+                rows=children,
+                length=num_units * cfg.gene_length,
+            )
+        key_hit, key_noise = jax.random.split(key)
+        hit = jax.random.uniform(key_hit, genes.shape) < hparams.mutation_rate
+        hit = hit & children[:, None] & self._gene_mask(num_units)[None, :]
+        noise = operators.truncated_cauchy(
+            key_noise, genes.shape, hparams.cauchy_scale, hparams.cauchy_cut, genes.dtype
+        )
+        return jnp.where(hit, genes + noise, genes)
+
+    def tell(
+        self,
+        key: Array,
+        state: CneState,
+        population: Array,
+        fitness: Array,
+        hparams: CneParams,
+    ) -> CneState:
+        cfg = self.config
+        key_breed, key_mut, key_burst, key_units = jax.random.split(key, 4)
+        fitness = jnp.asarray(fitness, jnp.float32)
+        fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
+
+        gen_best_row = jnp.argmax(fitness)
+        gen_best = fitness[gen_best_row]
+        better = gen_best > state.best_fitness
+        best_fitness = jnp.where(better, gen_best, state.best_fitness)
+        best_weights = jnp.where(better, population[gen_best_row], state.best_weights)
+        stagnant = jnp.where(better, 0, state.stagnant + 1)
+        burst = stagnant >= hparams.burst_threshold
+
+        genes = population[:, : cfg.num_genes]
+        num_units = state.num_units
+        ranked = genes[ga.rank(fitness)]
+        children = self._breed(key_breed, ranked, num_units)
+        bred = self._mutate(key_mut, ga.overwrite_bottom(ranked, children), num_units, hparams)
+
+        # The burst takes the place of this generation's recombination: the new population has no
+        # fitness yet, so breeding it on the old ranks would mean nothing.
+        burst_units = self._draw_units(key_units) if cfg.redraw_size_on_burst else num_units
+        best_genes = best_weights[: cfg.num_genes]
+        around = ga.deltify(
+            key_burst, best_genes, cfg.num_networks, hparams.burst_scale, hparams.cauchy_cut
+        )
+        around = jnp.where(self._gene_mask(burst_units)[None, :], around, best_genes[None, :])
+        new_genes = jnp.where(burst, around, bred)
+        new_units = jnp.where(burst, burst_units, num_units)
+
+        return CneState(
+            population=self._pack(new_genes, new_units),
+            num_units=new_units.astype(jnp.int32),
+            evaluate=jnp.ones((cfg.num_networks,), bool),
+            best_weights=best_weights,
+            best_fitness=best_fitness,
+            stagnant=jnp.where(burst, 0, stagnant).astype(jnp.int32),
+            generation=state.generation + 1,
+            resets=state.resets + burst.astype(jnp.int32),
+        )
+
+
+def _check_options(options: dict) -> dict:
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        allowed = ", ".join(OPTIONS)
+        raise ValueError(f"unknown CNE option {unknown[0]!r}; allowed: {allowed}")
+    merged = {**OPTIONS, **options}
+    checks.check_choice("crossover", merged["crossover"], CROSSOVERS)
+    checks.check_choice("mutation", merged["mutation"], MUTATIONS)
+    if not isinstance(merged["redraw_size_on_burst"], bool):
+        raise ValueError(
+            f"redraw_size_on_burst must be True or False, got {merged['redraw_size_on_burst']!r}"
+        )
+    return merged
+
+
+def make(task, **options) -> tuple[Cne, neuron_nets.NeuronNetwork]:
+    """CNE as Appendix B configures it for `task`, with `options` (see ``OPTIONS``) overriding.
+
+    Returns the strategy and its network: ESP's FF network for 1a and 2a and FR (relax 2) for 1b
+    and 2b, with 5 unit slots, or 9 for 2b's random sizes.
+    """
+    opts = _check_options(options)
+    if task.name not in TASK_SETTINGS:
+        raise ValueError(f"unknown task {task.name!r}; allowed: {', '.join(TASK_SETTINGS)}")
+    n, lo, hi, burst = TASK_SETTINGS[task.name]
+    net = neuron_nets.for_task(task, max_units=hi, relax=2)
+    config = CneConfig(
+        gene_length=net.gene_length,
+        max_units=net.max_units,
+        num_networks=n,
+        min_units=lo,
+        max_units_drawn=hi,
+        burst_threshold=burst,
+        **opts,
+    )
+    return Cne(config), net

@@ -1,0 +1,541 @@
+"""ESP: Enforced SubPopulations (Gomez et al. 2008, Section 5.2 and Appendix B).
+
+Neuron-level cooperative coevolution (Gomez & Miikkulainen 1997, 1999), in the later form with
+burst mutation and adaptation of the network size (Gomez 2003), configured per task as in the
+paper's Appendix B. A network has one hidden unit per subpopulation; subpopulation i holds n
+candidate genes for unit i (``cosyne_jax.neuron_nets``: FF for 1a and 2a, FR for 1b and 2b).
+
+One generation (``ask`` then ``tell``):
+
+1. ``ask``: 10 n trial networks, each made of one neuron drawn uniformly, with replacement, from
+   every active subpopulation (Appendix B: 200, 200, 400, 1000 evaluations per generation).
+2. ``tell``: every neuron gets the mean fitness of the trials it took part in (0 if none). Each
+   active subpopulation then breeds on its own (``cosyne_jax.ga``): the top quarter mates with
+   better-ranked partners by one-point crossover, the children overwrite the bottom half, and each
+   child, with probability ``mutation_rate`` (Appendix B: 40 %), has one gene perturbed by
+   truncated Cauchy noise.
+3. Stagnation, as Gomez's ESP code tests it: the best fitness of the current phase (since the
+   last burst) is pushed onto a queue each generation; when the queue holds ``burst_threshold``
+   values and the phase best is no better than the one ``burst_threshold - 1`` generations ago,
+   the queue is cleared and the subpopulations burst: every neuron of subpopulation i becomes unit
+   i of the best network + Cauchy noise on each gene, and that generation does not recombine.
+   If the phase before the burst gained nothing over the previous one, the network size is
+   adapted first (``grow``): the best network is evaluated intact and with each unit lesioned in
+   turn; a unit whose loss keeps at least ``lesion_threshold`` of the intact fitness is removed,
+   otherwise a fresh random subpopulation is added.
+
+The lesion test is a generation of its own: ``ask`` returns the same P rows, only 1 + Z_max of
+them marked in ``state.evaluate`` (row 0 the best network intact, row 1 + k that network with slot
+k lesioned); those are real episodes, and the solve loop counts them. Networks of every size share
+one compiled program: Z_max = ``max_units`` slots, an ``active`` mask over them (the unit mask in
+the flat weight vector), and for FR networks the recurrent genes of inactive slots lie dormant,
+excluded from crossover cuts and mutation, as if the gene were only as long as the network.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import ga, neuron_nets
+from physics import checks
+
+Array = jax.Array
+
+PAPER_NAME = "ESP"
+SECTION = "Section 5.2; Appendix B; Gomez & Miikkulainen (1997, 1999); Gomez (2003)"
+
+# Appendix B, ESP table: size of subpopulations and burst threshold (generations) per task.
+SUBPOP_SIZES = {"1a": 20, "1b": 20, "2a": 40, "2b": 100}
+BURST_THRESHOLDS = {"1a": 10, "1b": 10, "2a": 10, "2b": 5}
+TRIALS_PER_NEURON = 10  # Appendix B: evaluations per generation = 10 x subpopulation size
+
+# Static options of ``make`` with their defaults; None means "Appendix B's value for the task".
+OPTIONS = {
+    "grow": True,
+    "max_units": 10,
+    "subpop_size": None,
+    "burst_threshold": None,
+    "initial_units": 5,
+    "relax": 2,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class EspConfig:
+    """Static ESP settings (shapes and switches). Changing one recompiles.
+
+    Attributes:
+      num_inputs: the network's inputs (the task's observation, bias included).
+      recurrent: FR network (1b, 2b) rather than FF (1a, 2a).
+      subpop_size: n, neurons per subpopulation (Appendix B: 20, 20, 40, 100).
+      burst_threshold: b, generations without progress before a burst (Appendix B: 10, 10, 10, 5).
+      initial_units: subpopulations active at the start (Appendix B: 5).
+      max_units: Z_max, slots the networks are padded to; the network never grows past it.
+      grow: adapt the network size by the lesion test at stagnation (Gomez 2003); False: every
+        stagnation just bursts.
+      relax: FR updates per decision (2 in the ESP code).
+      trials_per_neuron: trial networks per generation = this x n (Appendix B: 10).
+    """
+
+    num_inputs: int
+    recurrent: bool
+    subpop_size: int = 20
+    burst_threshold: int = 10
+    initial_units: int = 5
+    max_units: int = 10
+    grow: bool = True
+    relax: int = 2
+    trials_per_neuron: int = TRIALS_PER_NEURON
+
+    def __post_init__(self):
+        checks.check_int("num_inputs", self.num_inputs, minimum=1)
+        for name in ("recurrent", "grow"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        checks.check_int("subpop_size", self.subpop_size, minimum=4)
+        checks.check_int("burst_threshold", self.burst_threshold, minimum=1)
+        checks.check_int("max_units", self.max_units, minimum=1, maximum=64)
+        checks.check_int("initial_units", self.initial_units, minimum=1, maximum=self.max_units)
+        checks.check_int("relax", self.relax, minimum=1, maximum=100)
+        checks.check_int("trials_per_neuron", self.trials_per_neuron, minimum=1)
+        if self.population_size < 1 + self.max_units:
+            raise ValueError(
+                f"trials_per_neuron x subpop_size ({self.population_size}) must be at least "
+                f"1 + max_units ({1 + self.max_units}) rows for the lesion test"
+            )
+
+    @property
+    def network(self) -> neuron_nets.NeuronNetwork:
+        if self.recurrent:
+            return neuron_nets.NeuronRecurrent(self.num_inputs, self.max_units, self.relax)
+        return neuron_nets.NeuronFeedForward(self.num_inputs, self.max_units)
+
+    @property
+    def gene_length(self) -> int:
+        return self.network.gene_length
+
+    @property
+    def num_breed(self) -> int:
+        """The top quarter, n // 4, breeds."""
+        return self.subpop_size // 4
+
+    @property
+    def population_size(self) -> int:
+        return self.trials_per_neuron * self.subpop_size
+
+
+@dataclasses.dataclass(frozen=True)
+class EspParams:
+    """Traced hyperparameters (a pytree: vmap over it for sweeps), the ESP code's values.
+
+    ``mutation_rate``: Appendix B's 40 %, per child (one gene). ``cauchy_scale``, ``burst_scale``
+    (0.3) and ``cauchy_cut`` (10): the ESP code's Cauchy noise for mutation and bursts.
+    ``init_range``: initial genes U[-6, 6], as in the ESP code. ``lesion_threshold``: a unit is
+    removed when the network without it keeps this fraction of the intact fitness (0.8 in the
+    C++ code; a Java port of it uses 0.9). Traced, so a sweep can vary it without recompiling.
+    """
+
+    mutation_rate: float | Array = 0.4
+    cauchy_scale: float | Array = 0.3
+    cauchy_cut: float | Array = 10.0
+    init_range: float | Array = 6.0
+    burst_scale: float | Array = 0.3
+    lesion_threshold: float | Array = 0.8
+
+    def replace(self, **changes) -> EspParams:
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
+
+
+def check_params(hparams: EspParams) -> EspParams:
+    """Raise ValueError naming the field unless every concrete value is in its range.
+
+    Run at the entry points (``replace``, the solve loop), never in the constructor: JAX rebuilds
+    the pytree on every unflatten, where the leaves may be tracers or placeholders.
+    """
+    if not isinstance(hparams, EspParams):
+        raise TypeError(f"hparams must be EspParams, got {type(hparams).__name__}")
+    if checks.is_concrete(hparams.mutation_rate):
+        checks.check_finite("mutation_rate", hparams.mutation_rate)
+        rate = np.asarray(hparams.mutation_rate, np.float64)
+        if np.any(rate < 0) or np.any(rate > 1):
+            raise ValueError(f"mutation_rate must lie in [0, 1], got {hparams.mutation_rate}")
+    for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale"):
+        checks.check_positive(name, getattr(hparams, name))
+    checks.check_nonnegative("lesion_threshold", hparams.lesion_threshold)
+    return hparams
+
+
+HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(EspParams))
+jax.tree_util.register_dataclass(EspParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class EspState:
+    """Evolving state of one run (no PRNG key inside). Z = ``max_units``, P = 10 n.
+
+    Attributes:
+      neurons: (Z, n, G) the subpopulations; slot i's rows are candidates for unit i.
+      active: (Z,) slots in the network.
+      trials: (P, Z) int32, the neuron each row of the last ``ask`` took from each slot.
+      lesioning: () the next ``ask`` is a lesion test, not a generation of trials.
+      evaluate: (P,) rows the next ``ask`` hands out for evaluation.
+      center: (Z, G) the genes of the best network, the one bursts and lesion tests use; its
+        units are the ``active`` slots (it follows the network's growth and shrinking).
+      center_fitness: () the fitness a network must beat to become the center.
+      phase_best: () best fitness since the last burst.
+      prev_best: () the phase best at the last stagnation that gained over the one before.
+      perf_queue: (b,) the phase best of the last b generations, newest first.
+      perf_count: () generations pushed since the queue was last cleared.
+      best_weights, best_fitness: best network ever evaluated (flat, with its unit mask).
+      resets: bursts so far.
+      generation: generations told so far (lesion tests included).
+      units_added, units_removed: network-size changes so far.
+    """
+
+    neurons: Array
+    active: Array
+    trials: Array
+    lesioning: Array
+    evaluate: Array
+    center: Array
+    center_fitness: Array
+    phase_best: Array
+    prev_best: Array
+    perf_queue: Array
+    perf_count: Array
+    best_weights: Array
+    best_fitness: Array
+    resets: Array
+    generation: Array
+    units_added: Array
+    units_removed: Array
+
+
+jax.tree_util.register_dataclass(
+    EspState, data_fields=[f.name for f in dataclasses.fields(EspState)], meta_fields=[]
+)
+
+
+def _uniform(key: Array, shape, init_range) -> Array:
+    # Genes take JAX's default float: float32, or float64 when x64 is enabled.
+    dtype = jnp.zeros(()).dtype
+    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
+
+
+def neuron_fitness(trials: Array, fitness: Array, counted: Array, subpop_size: int) -> Array:
+    """(Z, n) mean fitness of the trials each neuron took part in; 0 for a neuron never tried.
+
+    Args:
+      trials: (P, Z) int, the neuron each trial drew from each slot.
+      fitness: (P,) the trials' fitness (-inf counts as the worst and stays -inf).
+      counted: (P,) bool, the trials that were evaluated.
+    """
+    p, z = trials.shape
+    slots = jnp.broadcast_to(jnp.arange(z)[None, :], (p, z))
+    # Scatter-add, not a one-hot product: -inf x 0 would turn untouched neurons into NaN.
+    value = jnp.where(counted[:, None], fitness[:, None], 0.0)
+    value = jnp.broadcast_to(value, (p, z))
+    sums = jnp.zeros((z, subpop_size), fitness.dtype).at[slots, trials].add(value)
+    tried = jnp.broadcast_to(counted[:, None].astype(jnp.int32), (p, z))
+    tests = jnp.zeros((z, subpop_size), jnp.int32).at[slots, trials].add(tried)
+    return jnp.where(tests > 0, sums / jnp.maximum(tests, 1), 0.0)
+
+
+def recombine(
+    key: Array,
+    genomes: Array,
+    fitness: Array,
+    used: Array,
+    num_breed: int,
+    hparams: EspParams,
+) -> Array:
+    """One subpopulation's next generation: rank, breed the top quarter, mutate the children.
+
+    `used` (G,) marks the genes the network uses (FR: the inputs and the active slots' recurrent
+    weights). They are gathered to the front so that the crossover cut and the mutated gene are
+    drawn over the network's real gene, as in the ESP code where a neuron's gene is only as long
+    as its network; dormant genes ride along untouched.
+    """
+    key_breed, key_mutate = jax.random.split(key)
+    n = genomes.shape[0]
+    order = jnp.argsort(~used, stable=True)
+    restore = jnp.argsort(order)
+    length = jnp.sum(used)
+    ranked = genomes[ga.rank(fitness)][:, order]
+    children = ga.breed(key_breed, ranked, num_breed, length)
+    bred = ga.overwrite_bottom(ranked, children)
+    is_child = jnp.arange(n) >= n - 2 * num_breed
+    bred = ga.mutate_one_gene(
+        key_mutate,
+        bred,
+        hparams.mutation_rate,
+        hparams.cauchy_scale,
+        hparams.cauchy_cut,
+        rows=is_child,
+        length=length,
+    )
+    return bred[:, restore]
+
+
+@dataclasses.dataclass(frozen=True)
+class Esp:
+    """The strategy: a pure (init, ask, tell) triple over a static config.
+
+    ``init(key, hparams) -> state``; ``ask(key, state, hparams) -> (population[P, W], state)``;
+    ``tell(key, state, population, fitness[P], hparams) -> state``. Rows with
+    ``state.evaluate == False`` need no evaluation (their fitness is ignored).
+    """
+
+    config: EspConfig
+
+    @property
+    def network(self) -> neuron_nets.NeuronNetwork:
+        return self.config.network
+
+    @property
+    def population_size(self) -> int:
+        return self.config.population_size
+
+    @property
+    def num_weights(self) -> int:
+        return self.config.network.num_weights
+
+    def default_params(self) -> EspParams:
+        """The ESP code's values (``EspParams``' defaults)."""
+        return EspParams()
+
+    def check_params(self, hparams: EspParams) -> EspParams:
+        """``check_params`` (module level): the solve loop calls it before tracing."""
+        return check_params(hparams)
+
+    def _used_genes(self, active: Array) -> Array:
+        cfg = self.config
+        if not cfg.recurrent:
+            return jnp.ones((cfg.gene_length,), bool)
+        return jnp.concatenate([jnp.ones((cfg.num_inputs,), bool), active])
+
+    def _lesion_rows(self, active: Array) -> tuple[Array, Array]:
+        """(evaluate (P,), unit masks (P, Z)) of the lesion test: row 0 intact, 1 + k without k."""
+        p, z = self.population_size, self.config.max_units
+        lesioned = jnp.arange(p) - 1  # the slot row r knocks out; -1 and >= Z knock out none
+        masks = active[None, :] & (jnp.arange(z)[None, :] != lesioned[:, None])
+        evaluate = (lesioned == -1) | ((lesioned < z) & active[jnp.clip(lesioned, 0, z - 1)])
+        return evaluate, masks
+
+    def init(self, key: Array, hparams: EspParams) -> EspState:
+        cfg = self.config
+        z, n, g, p = cfg.max_units, cfg.subpop_size, cfg.gene_length, cfg.population_size
+        neurons = _uniform(key, (z, n, g), hparams.init_range)
+        active = jnp.arange(z) < cfg.initial_units
+        center = neurons[:, 0]
+        minus_inf = jnp.array(-jnp.inf, jnp.float32)
+        return EspState(
+            neurons=neurons,
+            active=active,
+            trials=jnp.zeros((p, z), jnp.int32),
+            lesioning=jnp.array(False),
+            evaluate=jnp.ones((p,), bool),
+            center=center,
+            center_fitness=minus_inf,
+            phase_best=minus_inf,
+            prev_best=minus_inf,
+            perf_queue=jnp.full((cfg.burst_threshold,), -jnp.inf, jnp.float32),
+            perf_count=jnp.array(0, jnp.int32),
+            best_weights=self.network.pack(center, active),
+            best_fitness=minus_inf,
+            resets=jnp.array(0, jnp.int32),
+            generation=jnp.array(0, jnp.int32),
+            units_added=jnp.array(0, jnp.int32),
+            units_removed=jnp.array(0, jnp.int32),
+        )
+
+    def ask(self, key: Array, state: EspState, hparams: EspParams) -> tuple[Array, EspState]:
+        del hparams
+        cfg, net = self.config, self.network
+        p, z, n = cfg.population_size, cfg.max_units, cfg.subpop_size
+        # Trials: one neuron per slot, uniform with replacement (inactive slots are masked off).
+        trials = jax.random.randint(key, (p, z), 0, n, dtype=jnp.int32)
+        genes = state.neurons[jnp.arange(z)[None, :], trials]
+        trial_pop = net.pack(genes, jnp.broadcast_to(state.active[None, :], (p, z)))
+        # Lesion test: the center network with one unit masked off per row. In an FR network
+        # the output is the first active unit (neuron_nets), so lesioning that unit hands the
+        # output to the next active one: the network without that unit, as compaction gives.
+        _, masks = self._lesion_rows(state.active)
+        center = jnp.broadcast_to(state.center[None], (p, *state.center.shape))
+        lesion_pop = net.pack(center, masks)
+        population = jnp.where(state.lesioning, lesion_pop, trial_pop)
+        return population, dataclasses.replace(state, trials=trials)
+
+    def _tell_trials(self, key: Array, state: EspState, population, fitness, hparams):
+        """A generation of trials: credit the neurons, check stagnation, recombine or not."""
+        cfg = self.config
+        z = cfg.max_units
+        b = cfg.burst_threshold
+        gen_row = jnp.argmax(fitness)
+        gen_best = fitness[gen_row]
+
+        row_genes, _ = self.network.split(population[gen_row])
+        better = gen_best > state.center_fitness
+        center = jnp.where(better, row_genes, state.center)
+        center_fitness = jnp.where(better, gen_best, state.center_fitness)
+
+        scores = neuron_fitness(state.trials, fitness, state.evaluate, cfg.subpop_size)
+        used = self._used_genes(state.active)
+        bred = jax.vmap(lambda k, pop, fit: recombine(k, pop, fit, used, cfg.num_breed, hparams))(
+            jax.random.split(key, z), state.neurons, scores
+        )
+        bred = jnp.where(state.active[:, None, None], bred, state.neurons)
+
+        phase_best = jnp.maximum(state.phase_best, gen_best)
+        queue = jnp.concatenate([phase_best[None], state.perf_queue[:-1]])
+        count = state.perf_count + 1
+        stagnant = (count >= b) & (phase_best <= queue[b - 1])
+        # No gain since the phase before the last burst: adapt the size before bursting.
+        lesion_next = stagnant & (phase_best <= state.prev_best) if cfg.grow else jnp.array(False)
+        return dict(
+            neurons=jnp.where(stagnant, state.neurons, bred),  # a burst skips recombination
+            active=state.active,
+            fresh=jnp.zeros((z,), bool),
+            center=center,
+            center_fitness=center_fitness,
+            phase_best=phase_best,
+            prev_best=jnp.where(stagnant & ~lesion_next, phase_best, state.prev_best),
+            perf_queue=jnp.where(stagnant, -jnp.inf, queue),
+            perf_count=jnp.where(stagnant, 0, count),
+            lesioning=lesion_next,
+            burst=stagnant & ~lesion_next,
+            added=jnp.array(False),
+            removed=jnp.array(False),
+        )
+
+    def _tell_lesion(self, key: Array, state: EspState, fitness, hparams):
+        """A lesion test: remove the least needed unit, or else add a fresh subpopulation."""
+        cfg = self.config
+        z, n, g = cfg.max_units, cfg.subpop_size, cfg.gene_length
+        key_pop, key_rec = jax.random.split(key)
+        intact = fitness[0]
+        lesioned = jnp.where(state.active, fitness[1 : 1 + z], -jnp.inf)
+        weakest = jnp.argmax(lesioned)
+        units = jnp.sum(state.active)
+        remove = (lesioned[weakest] >= hparams.lesion_threshold * intact) & (units > 1)
+        add = ~remove & (units < z)
+        slot = jnp.argmin(state.active)  # the first free slot
+
+        # A new subpopulation is random (not burst around anything); the center takes its first
+        # neuron as the new unit. FR: every unit gets a fresh random weight from the new unit
+        # (the ESP code appends one random connection to each neuron).
+        new_pop = _uniform(key_pop, (n, g), hparams.init_range)
+        grown = state.center
+        if cfg.recurrent:
+            column = _uniform(key_rec, (z,), hparams.init_range)
+            grown = grown.at[:, cfg.num_inputs + slot].set(column)
+        grown = grown.at[slot].set(new_pop[0])
+        slots = jnp.arange(z)
+        active = jnp.where(remove & (slots == weakest), False, state.active)
+        fresh = add & (slots == slot)
+        return dict(
+            neurons=jnp.where(fresh[:, None, None], new_pop[None], state.neurons),
+            active=active | fresh,
+            fresh=fresh,
+            center=jnp.where(add, grown, state.center),
+            # Fitness just measured: of the lesioned network after a removal, else of the intact
+            # one (a unit added now has none yet).
+            center_fitness=jnp.where(remove, lesioned[weakest], intact),
+            phase_best=state.phase_best,
+            prev_best=state.prev_best,
+            perf_queue=state.perf_queue,
+            perf_count=state.perf_count,
+            lesioning=jnp.array(False),
+            burst=jnp.array(True),
+            added=add,
+            removed=remove,
+        )
+
+    def tell(
+        self,
+        key: Array,
+        state: EspState,
+        population: Array,
+        fitness: Array,
+        hparams: EspParams,
+    ) -> EspState:
+        cfg = self.config
+        key_trials, key_lesion, key_burst = jax.random.split(key, 3)
+        fitness = jnp.asarray(fitness, jnp.float32)
+        fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
+
+        # Best ever, from this generation's evaluations (lesion tests included).
+        row = jnp.argmax(fitness)
+        better = fitness[row] > state.best_fitness
+        best_fitness = jnp.where(better, fitness[row], state.best_fitness)
+        best_weights = jnp.where(better, population[row], state.best_weights)
+
+        trial = self._tell_trials(key_trials, state, population, fitness, hparams)
+        if cfg.grow:
+            lesion = self._tell_lesion(key_lesion, state, fitness, hparams)
+            new = jax.tree.map(lambda a, b: jnp.where(state.lesioning, a, b), lesion, trial)
+        else:
+            new = trial
+
+        # Burst: each active subpopulation := its unit of the center + Cauchy noise on every gene
+        # (a subpopulation added just now stays random).
+        burst, active = new["burst"], new["active"]
+        deltified = jax.vmap(
+            lambda k, unit: ga.deltify(
+                k, unit, cfg.subpop_size, hparams.burst_scale, hparams.cauchy_cut
+            )
+        )(jax.random.split(key_burst, cfg.max_units), new["center"])
+        hit = burst & active & ~new["fresh"]
+        neurons = jnp.where(hit[:, None, None], deltified, new["neurons"])
+        evaluate, _ = self._lesion_rows(active)
+        evaluate = jnp.where(new["lesioning"], evaluate, True)
+
+        return EspState(
+            neurons=neurons,
+            active=active,
+            trials=state.trials,
+            lesioning=new["lesioning"],
+            evaluate=evaluate,
+            center=new["center"],
+            center_fitness=new["center_fitness"].astype(jnp.float32),
+            phase_best=jnp.where(burst, -jnp.inf, new["phase_best"]).astype(jnp.float32),
+            prev_best=new["prev_best"].astype(jnp.float32),
+            perf_queue=new["perf_queue"].astype(jnp.float32),
+            perf_count=new["perf_count"].astype(jnp.int32),
+            best_weights=best_weights,
+            best_fitness=best_fitness,
+            resets=state.resets + burst.astype(jnp.int32),
+            generation=state.generation + 1,
+            units_added=state.units_added + new["added"].astype(jnp.int32),
+            units_removed=state.units_removed + new["removed"].astype(jnp.int32),
+        )
+
+
+def make(task, **options) -> tuple[Esp, neuron_nets.NeuronNetwork]:
+    """The paper's ESP for `task` (Appendix B), `options` (``OPTIONS``) overriding.
+
+    Returns the strategy and the network it evolves (``neuron_nets.for_task(task, max_units,
+    relax)``: FF for 1a and 2a, FR for 1b and 2b).
+    """
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        allowed = ", ".join(OPTIONS)
+        raise ValueError(f"unknown ESP option {unknown[0]!r}; allowed: {allowed}")
+    if task.name not in SUBPOP_SIZES:
+        raise ValueError(f"ESP has no Appendix B settings for task {task.name!r}")
+    opts = {**OPTIONS, **options}
+    if opts["subpop_size"] is None:
+        opts["subpop_size"] = SUBPOP_SIZES[task.name]
+    if opts["burst_threshold"] is None:
+        opts["burst_threshold"] = BURST_THRESHOLDS[task.name]
+    try:
+        config = EspConfig(num_inputs=task.obs_size, recurrent=task.name in ("1b", "2b"), **opts)
+    except TypeError as err:  # a value of the wrong type: report it like a bad value
+        raise ValueError(str(err)) from None
+    network = neuron_nets.for_task(task, max_units=config.max_units, relax=config.relax)
+    return Esp(config), network

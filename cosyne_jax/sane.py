@@ -1,0 +1,369 @@
+"""SANE: neurons and network blueprints coevolved (Gomez et al. 2008, Section 5.2; Appendix B).
+
+Symbiotic, Adaptive Neuro-Evolution (Moriarty & Miikkulainen 1996, 1997; Moriarty 1997) keeps two
+populations: neurons, and blueprints that list which neurons form a network. "Each generation of
+networks is formed both using the blueprints and at random" (Section 5.2). Appendix B: 100 / 200
+neurons, 50 / 100 blueprints and 200 / 400 evaluations per generation for one / two poles, networks
+of 5 / 7 neurons, and a 10 % mutation rate. How the authors' code implemented the rest is not in
+the paper; this module follows the published SANE on the operators and the ESP lineage (Gomez's
+ESP grew out of Moriarty's SANE code) on the neuron encoding:
+
+* A neuron is one ESP neuron gene (``cosyne_jax.neuron_nets``): [inputs | output weight] in the
+  feed-forward network, [inputs | Z recurrent weights] in the fully recurrent one, where Z is the
+  network size and the recurrent weights address the network's unit slots.
+* ``ask``: the N_bp blueprint networks, then E - N_bp networks of Z distinct neurons drawn
+  uniformly at random.
+* ``tell``: a neuron's fitness is the mean of the best 5 scores of the networks it took part in
+  this generation (Moriarty & Miikkulainen 1997), fewer if it took part in fewer, and 0 if none.
+  Neurons breed with ESP's operators (``ga``): the top quarter, parent j with a better-ranked mate,
+  one-point crossover, the children overwrite the bottom half in place, and each child with
+  probability ``mutation_rate`` gets one gene += Cauchy(0.3) cut at 10. Blueprints, scored by their
+  own network, breed the same way on their pointer lists; each pointer of a child blueprint then
+  moves to a random neuron with probability ``pointer_random_rate``, and otherwise, if it names a
+  neuron that just bred, to one of that neuron's two children with probability
+  ``pointer_child_rate``. No burst mutation.
+
+Children overwrite their neurons' slots in place, so a blueprint pointer always names a slot: one
+that named a replaced neuron now names the child written there. Blueprint crossover and mutation
+may list a neuron twice (the network then holds two copies; the neuron is scored once for it).
+In the recurrent network the recurrent weights and the output (slot 0) belong to positions, so a
+neuron's role depends on where a network places it. Everything has fixed shapes: the
+top-5 mean is ``lax.top_k`` over an (N, E) score matrix with -inf where a neuron did not take part.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cosyne_jax import ga, neuron_nets
+from physics import checks
+
+Array = jax.Array
+
+PAPER_NAME = "SANE"
+SECTION = "Section 5.2; Appendix B; Moriarty & Miikkulainen (1996, 1997); Moriarty (1997)"
+NETWORKS = ("auto", "feed_forward", "recurrent")
+OPTIONS = {"network": "auto"}
+
+# Appendix B, per number of poles: (neurons, blueprints, evaluations per generation, network size).
+POLE_SETTINGS = {1: (100, 50, 200, 5), 2: (200, 100, 400, 7)}
+
+
+@dataclasses.dataclass(frozen=True)
+class SaneConfig:
+    """Static SANE settings (shapes). Changing one recompiles.
+
+    Attributes:
+      gene_length: G, genes per neuron (the network's ``gene_length``).
+      network_size: Z, neurons per network (all of the network's unit slots, all active).
+      num_neurons: N, the neuron population.
+      num_blueprints: N_bp, blueprints (each is evaluated every generation).
+      evaluations: E, networks per generation: the N_bp blueprints and E - N_bp random ones.
+      top_scores: how many of a neuron's best scores its fitness averages (5 in SANE).
+    """
+
+    gene_length: int
+    network_size: int
+    num_neurons: int = 100
+    num_blueprints: int = 50
+    evaluations: int = 200
+    top_scores: int = 5
+
+    def __post_init__(self):
+        checks.check_int("gene_length", self.gene_length, minimum=1)
+        checks.check_int("network_size", self.network_size, minimum=1, maximum=64)
+        checks.check_int("num_neurons", self.num_neurons, minimum=max(4, self.network_size))
+        checks.check_int("num_blueprints", self.num_blueprints, minimum=4)
+        checks.check_int("evaluations", self.evaluations, minimum=self.num_blueprints)
+        checks.check_int("top_scores", self.top_scores, minimum=1, maximum=self.evaluations)
+
+    @property
+    def num_weights(self) -> int:
+        return self.network_size * (self.gene_length + 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class SaneParams:
+    """Traced hyperparameters (a pytree: vmap over it for sweeps).
+
+    ``mutation_rate`` is Appendix B's 10 %; the Cauchy scale 0.3, cut 10 and initial range 6 are
+    the ESP code's; the pointer mutation rates 0.01 and 0.5 are the published SANE's.
+    """
+
+    mutation_rate: float | Array = 0.1
+    cauchy_scale: float | Array = 0.3
+    cauchy_cut: float | Array = 10.0
+    init_range: float | Array = 6.0
+    pointer_random_rate: float | Array = 0.01
+    pointer_child_rate: float | Array = 0.5
+
+    def replace(self, **changes) -> SaneParams:
+        """A copy with `changes`, checked (``check_params``)."""
+        return check_params(dataclasses.replace(self, **changes))
+
+
+_RATES = ("mutation_rate", "pointer_random_rate", "pointer_child_rate")
+
+
+def check_params(hparams: SaneParams) -> SaneParams:
+    """Raise ValueError naming the field unless every concrete value is in its range.
+
+    Not run in the constructor: JAX rebuilds the pytree with tracers and placeholders as leaves.
+    """
+    if not isinstance(hparams, SaneParams):
+        raise TypeError(f"hparams must be SaneParams, got {type(hparams).__name__}")
+    for name in _RATES:
+        value = getattr(hparams, name)
+        if checks.is_concrete(value):
+            checks.check_finite(name, value)
+            rate = np.asarray(value, np.float64)
+            if np.any(rate < 0) or np.any(rate > 1):
+                raise ValueError(f"{name} must lie in [0, 1], got {value}")
+    for name in ("cauchy_scale", "cauchy_cut", "init_range"):
+        checks.check_positive(name, getattr(hparams, name))
+    return hparams
+
+
+HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(SaneParams))
+jax.tree_util.register_dataclass(SaneParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
+
+
+@dataclasses.dataclass(frozen=True)
+class SaneState:
+    """Evolving state of one run (no PRNG key inside).
+
+    Attributes:
+      neurons: (N, G) neuron genes.
+      blueprints: (N_bp, Z) int32 neuron indices, one network each.
+      members: (E, Z) int32 the neurons of each network the last ``ask`` handed out.
+      neuron_fitness: (N,) the fitness of each neuron in the last ``tell`` (before breeding).
+      neuron_children: (N, 2) int32 the slots of the two children each neuron bred in the last
+        ``tell``, -1 for neurons that did not breed.
+      evaluate: (E,) rows the next ``ask`` hands out (all of them).
+      best_weights, best_fitness: best network ever evaluated.
+      generation: generations told so far.
+    """
+
+    neurons: Array
+    blueprints: Array
+    members: Array
+    neuron_fitness: Array
+    neuron_children: Array
+    evaluate: Array
+    best_weights: Array
+    best_fitness: Array
+    generation: Array
+
+
+jax.tree_util.register_dataclass(
+    SaneState, data_fields=[f.name for f in dataclasses.fields(SaneState)], meta_fields=[]
+)
+
+
+def _distinct(key: Array, num: int, size: int, count: int) -> Array:
+    """(count, size) rows of `size` distinct indices in [0, num), uniformly drawn."""
+    keys = jax.random.split(key, count)
+    return jax.vmap(lambda k: jax.random.permutation(k, num)[:size])(keys).astype(jnp.int32)
+
+
+def neuron_scores(members: Array, fitness: Array, num_neurons: int, top: int) -> Array:
+    """Each neuron's mean of its `top` best network scores (fewer if it took part less, 0 if never).
+
+    A neuron listed twice in one network counts that network once. Neurons that took part in no
+    network get 0, or the lowest score of the others where that is below 0, so they rank last.
+    """
+    e = members.shape[0]
+    took_part = jnp.zeros((e, num_neurons), bool).at[jnp.arange(e)[:, None], members].set(True)
+    scores = jnp.where(took_part.T, fitness[None, :], -jnp.inf)
+    top = min(top, e)
+    best = jax.lax.top_k(scores, top)[0]
+    count = jnp.minimum(jnp.sum(took_part, axis=0), top)
+    used = jnp.arange(top)[None, :] < count[:, None]
+    mean = jnp.sum(jnp.where(used, best, 0.0), axis=1) / jnp.maximum(count, 1)
+    finite = (count > 0) & jnp.isfinite(mean)
+    floor = jnp.minimum(0.0, jnp.min(jnp.where(finite, mean, jnp.inf)))
+    return jnp.where(count > 0, mean, floor)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sane:
+    """The strategy: a pure (init, ask, tell) triple over a static config."""
+
+    config: SaneConfig
+
+    @property
+    def population_size(self) -> int:
+        return self.config.evaluations
+
+    @property
+    def num_weights(self) -> int:
+        return self.config.num_weights
+
+    def default_params(self) -> SaneParams:
+        """The paper's values (Appendix B) and the published SANE's pointer mutation."""
+        return SaneParams()
+
+    def check_params(self, hparams: SaneParams) -> SaneParams:
+        """``check_params`` (module level): the solve loop calls it before tracing."""
+        return check_params(hparams)
+
+    def networks(self, neurons: Array, members: Array) -> Array:
+        """The flat weight vectors (E, num_weights) of the networks listed in `members` (E, Z)."""
+        cfg = self.config
+        genes = neurons[members].reshape(members.shape[0], cfg.network_size * cfg.gene_length)
+        mask = jnp.ones((members.shape[0], cfg.network_size), genes.dtype)
+        return jnp.concatenate([genes, mask], axis=1)
+
+    def init(self, key: Array, hparams: SaneParams) -> SaneState:
+        cfg = self.config
+        key_neurons, key_blueprints = jax.random.split(key)
+        dtype = jnp.zeros(()).dtype
+        scale = jnp.asarray(hparams.init_range, dtype)
+        shape = (cfg.num_neurons, cfg.gene_length)
+        neurons = jax.random.uniform(key_neurons, shape, dtype, -1.0, 1.0) * scale
+        blueprints = _distinct(
+            key_blueprints, cfg.num_neurons, cfg.network_size, cfg.num_blueprints
+        )
+        members = jnp.zeros((cfg.evaluations, cfg.network_size), jnp.int32)
+        return SaneState(
+            neurons=neurons,
+            blueprints=blueprints,
+            members=members,
+            neuron_fitness=jnp.zeros((cfg.num_neurons,), jnp.float32),
+            neuron_children=jnp.full((cfg.num_neurons, 2), -1, jnp.int32),
+            evaluate=jnp.ones((cfg.evaluations,), bool),
+            best_weights=self.networks(neurons, members[:1])[0],
+            best_fitness=jnp.array(-jnp.inf, jnp.float32),
+            generation=jnp.array(0, jnp.int32),
+        )
+
+    def ask(self, key: Array, state: SaneState, hparams: SaneParams) -> tuple[Array, SaneState]:
+        del hparams
+        cfg = self.config
+        random = _distinct(
+            key, cfg.num_neurons, cfg.network_size, cfg.evaluations - cfg.num_blueprints
+        )
+        members = jnp.concatenate([state.blueprints, random], axis=0)
+        return self.networks(state.neurons, members), dataclasses.replace(state, members=members)
+
+    def _breed_neurons(self, key: Array, neurons: Array, fitness: Array, hparams: SaneParams):
+        """(new neurons, children (N, 2)): ESP's operators, written back into the same slots."""
+        cfg = self.config
+        n, nb = cfg.num_neurons, cfg.num_neurons // 4
+        key_breed, key_mut = jax.random.split(key)
+        order = ga.rank(fitness)
+        ranked = neurons[order]
+        bred = ga.overwrite_bottom(ranked, ga.breed(key_breed, ranked, nb))
+        children = jnp.arange(n) >= n - 2 * nb
+        bred = ga.mutate_one_gene(
+            key_mut,
+            bred,
+            hparams.mutation_rate,
+            hparams.cauchy_scale,
+            hparams.cauchy_cut,
+            rows=children,
+        )
+        # Rank j's children went to ranks N - 1 - 2j and N - 2 - 2j (``ga.overwrite_bottom``).
+        j = jnp.arange(nb)
+        kids = jnp.stack([order[n - 1 - 2 * j], order[n - 2 - 2 * j]], axis=1).astype(jnp.int32)
+        child_map = jnp.full((n, 2), -1, jnp.int32).at[order[:nb]].set(kids)
+        return jnp.zeros_like(neurons).at[order].set(bred), child_map
+
+    def _breed_blueprints(
+        self, key: Array, blueprints: Array, fitness: Array, child_map: Array, hparams: SaneParams
+    ) -> Array:
+        cfg = self.config
+        m, nb = cfg.num_blueprints, cfg.num_blueprints // 4
+        key_breed, key_random, key_which, key_pick, key_child = jax.random.split(key, 5)
+        ranked = blueprints[ga.rank(fitness)]
+        bred = ga.overwrite_bottom(ranked, ga.breed(key_breed, ranked, nb))
+        shape = bred.shape
+        children = (jnp.arange(m) >= m - 2 * nb)[:, None]
+        to_random = children & (jax.random.uniform(key_random, shape) < hparams.pointer_random_rate)
+        random = jax.random.randint(key_which, shape, 0, cfg.num_neurons, jnp.int32)
+        pick = jax.random.randint(key_pick, shape, 0, 2)
+        child = jnp.take_along_axis(child_map[bred], pick[..., None], axis=-1)[..., 0]
+        to_child = (
+            children
+            & ~to_random
+            & (child >= 0)
+            & (jax.random.uniform(key_child, shape) < hparams.pointer_child_rate)
+        )
+        return jnp.where(to_random, random, jnp.where(to_child, child, bred)).astype(jnp.int32)
+
+    def tell(
+        self,
+        key: Array,
+        state: SaneState,
+        population: Array,
+        fitness: Array,
+        hparams: SaneParams,
+    ) -> SaneState:
+        cfg = self.config
+        key_neurons, key_blueprints = jax.random.split(key)
+        fitness = jnp.asarray(fitness, jnp.float32)
+        fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
+
+        gen_best_row = jnp.argmax(fitness)
+        gen_best = fitness[gen_best_row]
+        better = gen_best > state.best_fitness
+        best_fitness = jnp.where(better, gen_best, state.best_fitness)
+        best_weights = jnp.where(better, population[gen_best_row], state.best_weights)
+
+        scores = neuron_scores(state.members, fitness, cfg.num_neurons, cfg.top_scores)
+        neurons, child_map = self._breed_neurons(key_neurons, state.neurons, scores, hparams)
+        blueprints = self._breed_blueprints(
+            key_blueprints, state.blueprints, fitness[: cfg.num_blueprints], child_map, hparams
+        )
+        return SaneState(
+            neurons=neurons,
+            blueprints=blueprints,
+            members=state.members,
+            neuron_fitness=scores.astype(jnp.float32),
+            neuron_children=child_map,
+            evaluate=jnp.ones((cfg.evaluations,), bool),
+            best_weights=best_weights,
+            best_fitness=best_fitness,
+            generation=state.generation + 1,
+        )
+
+
+def _check_options(options: dict) -> dict:
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        allowed = ", ".join(OPTIONS)
+        raise ValueError(f"unknown SANE option {unknown[0]!r}; allowed: {allowed}")
+    merged = {**OPTIONS, **options}
+    checks.check_choice("network", merged["network"], NETWORKS)
+    return merged
+
+
+def make(task, **options) -> tuple[Sane, neuron_nets.NeuronNetwork]:
+    """SANE as Appendix B configures it for `task`, with `options` (see ``OPTIONS``) overriding.
+
+    ``network="auto"`` takes ESP's choice (feed-forward for 1a and 2a, fully recurrent with
+    relax 2 for 1b and 2b); the paper does not say which SANE used.
+    """
+    opts = _check_options(options)
+    if task.num_poles not in POLE_SETTINGS:
+        raise ValueError(f"task must have 1 or 2 poles, got {task.num_poles}")
+    n, n_bp, e, z = POLE_SETTINGS[task.num_poles]
+    kind = opts["network"]
+    if kind == "auto":
+        net = neuron_nets.for_task(task, max_units=z, relax=2)
+    elif kind == "feed_forward":
+        net = neuron_nets.NeuronFeedForward(task.obs_size, z)
+    else:
+        net = neuron_nets.NeuronRecurrent(task.obs_size, z, relax=2)
+    config = SaneConfig(
+        gene_length=net.gene_length,
+        network_size=z,
+        num_neurons=n,
+        num_blueprints=n_bp,
+        evaluations=e,
+    )
+    return Sane(config), net

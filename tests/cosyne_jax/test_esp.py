@@ -1,0 +1,424 @@
+"""ESP (Section 5.2, Appendix B): init / ask / tell against their definitions, and a solve of 1a."""
+
+import collections
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cosyne_jax import esp, neuron_nets, solve
+from physics import episode, tasks
+
+TASK_1A, TASK_1B = tasks.make("1a"), tasks.make("1b")
+ESP_1A, NET_1A = esp.make(TASK_1A)
+
+
+def small(task=TASK_1B, **options):
+    """A small ESP for tests of the operators: n = 8 (nb = 2), P = 80, 3 of 6 slots active, b 3."""
+    options = {"subpop_size": 8, "max_units": 6, "initial_units": 3, "burst_threshold": 3,
+               **options}  # fmt: skip
+    return esp.make(task, **options)
+
+
+TELL_TRACES = collections.Counter()  # strategy -> times its jitted tell was traced
+
+
+@functools.cache
+def jitted(strategy):
+    """(init, ask, tell) compiled once per strategy (it is hashable); tell counts its traces."""
+
+    def tell(key, state, population, fitness, hparams):
+        TELL_TRACES[strategy] += 1
+        return strategy.tell(key, state, population, fitness, hparams)
+
+    return jax.jit(strategy.init), jax.jit(strategy.ask), jax.jit(tell)
+
+
+FR, FR_NET = small()  # FR: gene [3 inputs | 6 recurrent]; the used genes are the first 6
+HP = FR.default_params()
+
+
+def start(strategy=FR, hp=None):
+    return jitted(strategy)[0](jax.random.key(0), strategy.default_params() if hp is None else hp)
+
+
+def told(strategy, state, fitness, key=1, hp=None):
+    """One generation: ask, then tell `fitness` (-inf where a row is not evaluated)."""
+    _, ask, tell = jitted(strategy)
+    hp = strategy.default_params() if hp is None else hp
+    pop, state = ask(jax.random.key(100 + key), state, hp)
+    fitness = jnp.where(state.evaluate, jnp.asarray(fitness, jnp.float32), -jnp.inf)
+    return tell(jax.random.key(key), state, pop, fitness, hp)
+
+
+def constant_fitness(strategy, value=5.0):
+    return jnp.full((strategy.population_size,), value)
+
+
+# Appendix B -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name, n, b, recurrent", [("1a", 20, 10, False), ("1b", 20, 10, True), ("2a", 40, 10, False),
+                              ("2b", 100, 5, True)]
+)  # fmt: skip
+def test_make_takes_appendix_b_settings(name, n, b, recurrent):
+    task = tasks.make(name)
+    strategy, net = esp.make(task)
+    cfg = strategy.config
+    assert (cfg.subpop_size, cfg.burst_threshold, cfg.recurrent) == (n, b, recurrent)
+    assert strategy.population_size == 10 * n  # evaluations per generation
+    assert cfg.initial_units == 5 and cfg.max_units == 10 and cfg.grow
+    assert net == neuron_nets.for_task(task, max_units=10, relax=2)
+    assert strategy.num_weights == net.num_weights
+    hp = strategy.default_params()
+    assert (hp.mutation_rate, hp.cauchy_scale, hp.cauchy_cut) == (0.4, 0.3, 10.0)
+    assert (hp.init_range, hp.burst_scale, hp.lesion_threshold) == (6.0, 0.3, 0.8)
+    assert set(esp.OPTIONS) >= {"grow", "max_units", "subpop_size", "burst_threshold"}
+    assert dataclasses.asdict(cfg)["subpop_size"] == n  # results files record the config
+
+
+# init and ask -----------------------------------------------------------------------------------
+
+
+def test_init_draws_five_subpopulations_in_the_range():
+    st = start(ESP_1A)
+    assert st.neurons.shape == (10, 20, 6)  # Z_max slots, n neurons, gene [5 inputs | output]
+    np.testing.assert_array_equal(np.asarray(st.active), np.arange(10) < 5)
+    assert 5.5 < float(jnp.abs(st.neurons).max()) <= 6.0
+    assert bool(st.evaluate.all()) and st.evaluate.shape == (200,)
+    assert float(st.best_fitness) == -np.inf and int(st.resets) == 0
+
+
+def test_ask_builds_each_trial_from_one_neuron_per_active_subpopulation():
+    st = start()
+    pop, st2 = jitted(FR)[1](jax.random.key(1), st, HP)
+    trials = np.asarray(st2.trials)
+    assert pop.shape == (80, FR.num_weights) and trials.shape == (80, 6)
+    assert trials.min() == 0 and trials.max() == 7
+    genes, mask = FR_NET.split(np.asarray(pop))
+    neurons = np.asarray(st.neurons)
+    for z in range(6):
+        np.testing.assert_array_equal(genes[:, z], neurons[z, trials[:, z]])
+    np.testing.assert_array_equal(mask, np.broadcast_to(np.arange(6) < 3, (80, 6)))
+    # With replacement: some neuron is drawn more than its 10 trials' share.
+    counts = np.stack([np.bincount(trials[:, z], minlength=8) for z in range(6)])
+    assert counts.max() > 10 and counts.sum() == 480
+
+
+# tell: credit and recombination -----------------------------------------------------------------
+
+
+def test_neuron_fitness_is_the_mean_over_the_trials_it_joined():
+    rng = np.random.default_rng(3)
+    trials = rng.integers(0, 6, size=(9, 3)).astype(np.int32)
+    trials[:, 2] = np.array([0, 0, 1, 1, 1, 2, 2, 3, 3])  # neurons 4, 5 of slot 2 never tried
+    fit = rng.uniform(1, 100, size=9).astype(np.float32)
+    counted = np.ones(9, bool)
+    counted[4] = False  # an unevaluated row credits nobody
+    got = np.asarray(esp.neuron_fitness(jnp.asarray(trials), jnp.asarray(fit), counted, 6))
+    for z in range(3):
+        for j in range(6):
+            hits = (trials[:, z] == j) & counted
+            want = fit[hits].mean() if hits.any() else 0.0
+            assert got[z, j] == pytest.approx(want, rel=1e-6)
+    assert got[2, 4] == 0.0 and got[2, 5] == 0.0
+
+
+def test_neuron_fitness_keeps_minus_inf_out_of_untouched_neurons():
+    trials = jnp.array([[0], [1]], jnp.int32)
+    fit = jnp.array([-jnp.inf, 3.0])
+    got = np.asarray(esp.neuron_fitness(trials, fit, jnp.ones(2, bool), 3))
+    np.testing.assert_array_equal(got, [[-np.inf, 3.0, 0.0]])
+
+
+RANDOM_FIT = jax.random.uniform(jax.random.key(4), (80,), minval=1, maxval=99)
+
+
+def _asked():
+    return jitted(FR)[1](jax.random.key(7), start(), HP)
+
+
+def test_tell_keeps_the_better_half_and_breeds_the_top_quarter():
+    pop, asked = _asked()
+    new = jitted(FR)[2](jax.random.key(8), asked, pop, RANDOM_FIT, HP.replace(mutation_rate=0.0))
+    scores = np.asarray(esp.neuron_fitness(asked.trials, RANDOM_FIT, asked.evaluate, 8))
+    old, now = np.asarray(asked.neurons), np.asarray(new.neurons)
+    for z in range(3):
+        ranked = old[z][np.argsort(-scores[z], kind="stable")]
+        np.testing.assert_array_equal(now[z, :4], ranked[:4])  # n - 2 nb = 4 kept in rank order
+        parents = ranked[:2]
+        for child in now[z, 4:]:  # a one-point crossover of the two top-quarter parents,
+            ok = any(  # cut within the 6 genes in use (the dormant 3 follow the second parent)
+                np.array_equal(child, np.concatenate([parents[a, :c], parents[b, c:]]))
+                for a in range(2)
+                for b in range(2)
+                for c in range(6)
+            )
+            assert ok
+    np.testing.assert_array_equal(now[3:], old[3:])  # inactive subpopulations are left alone
+    assert int(new.generation) == 1 and int(new.resets) == 0
+    assert float(new.best_fitness) == float(RANDOM_FIT.max())
+    np.testing.assert_array_equal(np.asarray(new.best_weights), pop[int(RANDOM_FIT.argmax())])
+
+
+def test_mutation_touches_one_used_gene_of_children_only():
+    pop, asked = _asked()
+    tell = jitted(FR)[2]
+    hp0 = HP.replace(mutation_rate=0.0)
+    base = tell(jax.random.key(8), asked, pop, RANDOM_FIT, hp0)
+    every = tell(jax.random.key(8), asked, pop, RANDOM_FIT, HP.replace(mutation_rate=1.0))
+    changed = np.asarray(base.neurons != every.neurons)[:3]  # (3 active, 8, 9 genes)
+    assert not changed[:, :4].any()  # the parents and the kept half never mutate
+    np.testing.assert_array_equal(changed[:, 4:].sum(axis=2), 1)  # one gene per child
+    assert not changed[:, :, 6:].any()  # never the dormant weights from inactive slots
+    assert changed[:, :, 3:6].any() and changed[:, :, :3].any()  # recurrent and input genes
+    # Rate 0.4: about 40 % of the children (12 per generation) over many generations.
+    moved = []
+    for k in jax.random.split(jax.random.key(9), 60):
+        plain = tell(k, asked, pop, RANDOM_FIT, hp0).neurons
+        moved.append(np.asarray(jnp.any(tell(k, asked, pop, RANDOM_FIT, HP).neurons != plain,
+                                        axis=2))[:3, 4:])  # fmt: skip
+    assert np.mean(moved) == pytest.approx(0.4, abs=0.05)
+
+
+def test_nan_fitness_counts_as_the_worst():
+    new = told(FR, start(), jnp.arange(80.0).at[79].set(jnp.nan))
+    assert float(new.best_fitness) == 78.0
+
+
+# stagnation, burst and the lesion test ----------------------------------------------------------
+
+
+def test_burst_after_threshold_generations_without_progress():
+    st = start()
+    flat = constant_fitness(FR)
+    for g in range(2):
+        st = told(FR, st, flat, key=g)
+        assert int(st.resets) == 0
+    before = st
+    st = told(FR, st, flat, key=2)  # b = 3 generations at the same phase best
+    assert int(st.resets) == 1 and not bool(st.lesioning)  # a gain over -inf: no lesion test
+    assert float(st.phase_best) == -np.inf and int(st.perf_count) == 0
+    assert float(st.prev_best) == 5.0
+    center = np.asarray(st.center)
+    delta = np.asarray(st.neurons[:3]) - center[:3, None, :]
+    assert np.abs(delta).max() <= 10.0 and np.median(np.abs(delta)) < 0.6
+    np.testing.assert_array_equal(np.asarray(st.neurons[3:]), np.asarray(before.neurons[3:]))
+    # The center is the best network of generation 1, the first to reach the flat fitness.
+    assert float(st.center_fitness) == 5.0
+    # An improving run never bursts.
+    st = start()
+    for g in range(8):
+        st = told(FR, st, flat + g, key=g)
+    assert int(st.resets) == 0
+
+
+def _to_lesion_test(strategy=FR, b=3, active=None):
+    """Flat fitness: a burst at generation b (a gain over -inf), a lesion test due after 2 b."""
+    st = start(strategy)
+    flat = constant_fitness(strategy)
+    for g in range(2 * b - 1):
+        st = told(strategy, st, flat, key=g)
+        assert not bool(st.lesioning)
+    assert int(st.resets) == 1
+    st = told(strategy, st, flat, key=2 * b)
+    assert bool(st.lesioning) and int(st.resets) == 1
+    if active is not None:  # first slots active: row 0 and one row per active unit evaluated
+        rows = jnp.arange(strategy.population_size) <= sum(active)
+        st = dataclasses.replace(st, active=jnp.asarray(active, bool), evaluate=rows)
+    pop, st = jitted(strategy)[1](jax.random.key(5), st, strategy.default_params())
+    return pop, st
+
+
+def _lesion_tell(strategy, pop, st, intact, lesioned, hp=None):
+    fit = np.full(strategy.population_size, -np.inf, np.float32)
+    fit[0] = intact
+    fit[1 : 1 + len(lesioned)] = lesioned
+    hp = strategy.default_params() if hp is None else hp
+    return jitted(strategy)[2](jax.random.key(6), st, pop, jnp.asarray(fit), hp)
+
+
+def test_lesion_generation_evaluates_the_best_network_intact_and_without_each_unit():
+    pop, st = _to_lesion_test()
+    assert np.flatnonzero(np.asarray(st.evaluate)).tolist() == [0, 1, 2, 3]  # 1 + 3 active
+    genes, mask = FR_NET.split(np.asarray(pop))
+    for r in range(4):
+        np.testing.assert_array_equal(genes[r], np.asarray(st.center))
+    want = [[1, 1, 1, 0, 0, 0], [0, 1, 1, 0, 0, 0], [1, 0, 1, 0, 0, 0], [1, 1, 0, 0, 0, 0]]
+    np.testing.assert_array_equal(mask[:4], want)
+    # FR: the output is the first active unit, so lesioning slot 0 hands the output to slot 1.
+    carry, y = FR_NET.apply(jnp.asarray(pop[1]), FR_NET.init_carry(), jnp.array([0.3, -0.2, 0.0]))
+    assert float(y) == float(carry[1]) and float(carry[0]) == 0.0
+
+
+def test_lesion_that_keeps_the_fitness_removes_the_unit_then_bursts():
+    pop, st = _to_lesion_test()
+    new = _lesion_tell(FR, pop, st, 100.0, [30.0, 85.0, 90.0])  # slot 2 is dispensable
+    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 0, 0, 0, 0])
+    assert int(new.units_removed) == 1 and int(new.units_added) == 0
+    assert int(new.resets) == 2 and not bool(new.lesioning) and bool(new.evaluate.all())
+    assert float(new.center_fitness) == 90.0  # the center is now the lesioned network
+    assert float(new.phase_best) == -np.inf and int(new.perf_count) == 0
+    delta = np.asarray(new.neurons[:2]) - np.asarray(new.center[:2])[:, None, :]
+    assert np.median(np.abs(delta)) < 0.6  # burst around the center
+    # A threshold above 0.9 keeps the unit: a subpopulation is added instead.
+    keep = _lesion_tell(FR, pop, st, 100.0, [30.0, 85.0, 90.0], HP.replace(lesion_threshold=0.95))
+    np.testing.assert_array_equal(np.asarray(keep.active), [1, 1, 1, 1, 0, 0])
+
+
+def test_lesion_that_hurts_adds_a_fresh_subpopulation():
+    pop, st = _to_lesion_test()
+    new = _lesion_tell(FR, pop, st, 100.0, [10.0, 50.0, 79.0])  # every unit matters
+    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 1, 1, 0, 0])
+    assert int(new.units_added) == 1 and int(new.resets) == 2
+    fresh = np.asarray(new.neurons[3])
+    assert np.abs(fresh).max() <= 6.0 and fresh.std() > 2.0  # random, not burst around anything
+    center, old = np.asarray(new.center), np.asarray(st.center)
+    np.testing.assert_array_equal(center[3], fresh[0])
+    # FR: every unit gets a new random weight from the new unit (gene position 3 + slot 3).
+    assert not np.any(center[:3, 6] == old[:3, 6])
+    np.testing.assert_array_equal(np.delete(center[:3], 6, axis=1), np.delete(old[:3], 6, axis=1))
+    delta = np.asarray(new.neurons[:3]) - center[:3, None, :]
+    assert np.median(np.abs(delta)) < 0.6
+    assert float(new.center_fitness) == 100.0
+
+
+def test_unit_limits_min_one_max_units():
+    pop, st = _to_lesion_test(active=[1, 0, 0, 0, 0, 0])
+    new = _lesion_tell(FR, pop, st, 10.0, [10.0])  # dispensable, but the last unit stays
+    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 0, 0, 0, 0])
+    pop, st = _to_lesion_test(active=[1] * 6)
+    new = _lesion_tell(FR, pop, st, 10.0, [0.0] * 6)  # indispensable, but no slot is free
+    assert bool(new.active.all()) and int(new.units_added) == 0 and int(new.resets) == 2
+
+
+def test_without_grow_stagnation_only_bursts():
+    strategy, _ = small(grow=False)
+    st = start(strategy)
+    for g in range(9):
+        st = told(strategy, st, constant_fitness(strategy), key=g)
+        assert not bool(st.lesioning) and bool(st.evaluate.all())
+    assert int(st.resets) == 3 and int(st.units_added + st.units_removed) == 0
+
+
+# the JAX contract -------------------------------------------------------------------------------
+
+
+def _run(hp, init, ask, tell, gens=7):
+    """Fitness by row, best (11) in row 0: a burst at generation 3, a lesion test at 7."""
+    st = init(jax.random.key(0), hp)
+    for g in range(gens):
+        pop, st = ask(jax.random.key(10 + g), st, hp)
+        fit = jnp.broadcast_to(11 - (jnp.arange(80) * (3 + g % 2)) % 11, st.evaluate.shape)
+        st = tell(jax.random.key(20 + g), st, pop, jnp.where(st.evaluate, fit, -jnp.inf), hp)
+    return st
+
+
+def _same(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    if np.issubdtype(a.dtype, np.floating):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)
+    else:
+        np.testing.assert_array_equal(a, b)
+
+
+def test_jit_equals_no_jit():
+    eager = _run(HP, FR.init, FR.ask, FR.tell)
+    assert int(eager.resets) == 2 and int(eager.units_added + eager.units_removed) == 1
+    jax.tree.map(_same, eager, _run(HP, *jitted(FR)))
+
+
+def test_vmap_over_hyperparameters_equals_a_loop():
+    rates, thresholds = [0.0, 0.4, 1.0], [0.0, 0.8, 2.0]
+    batch = dataclasses.replace(
+        HP, mutation_rate=jnp.array(rates), lesion_threshold=jnp.array(thresholds)
+    )
+    batch = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (3,)), batch)
+    init, ask, tell = (jax.jit(jax.vmap(f, in_axes=a)) for f, a in
+                       [(FR.init, (None, 0)), (FR.ask, (None, 0, 0)),
+                        (FR.tell, (None, 0, 0, 0, 0))])  # fmt: skip
+    vmapped = _run(batch, init, ask, tell, gens=8)
+    outcomes = set()
+    for i in range(3):
+        hp = HP.replace(mutation_rate=rates[i], lesion_threshold=thresholds[i])
+        one = _run(hp, *jitted(FR), gens=8)
+        jax.tree.map(lambda a, b: _same(a[i], b), vmapped, one)
+        outcomes.add((int(one.units_added), int(one.units_removed)))
+    assert outcomes == {(1, 0), (0, 1)}  # threshold 0 removes a unit, 0.8 and 2 add one
+
+
+def test_second_jitted_call_does_not_retrace():
+    st = told(FR, start(), constant_fitness(FR))
+    traced = TELL_TRACES[FR]
+    assert traced >= 1
+    for g in range(4):  # new fitness values, states and hyperparameter values: the same trace
+        hp = HP.replace(mutation_rate=0.1 * g, lesion_threshold=0.5 + 0.1 * g)
+        st = told(FR, st, constant_fitness(FR, float(g)), key=g, hp=hp)
+    assert TELL_TRACES[FR] == traced and int(st.generation) == 5
+
+
+# checks -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("mutation_rate", 1.5), ("mutation_rate", -0.1), ("cauchy_scale", 0.0), ("cauchy_cut", -1.0),
+     ("init_range", float("nan")), ("burst_scale", 0.0), ("lesion_threshold", -0.5)],
+)  # fmt: skip
+def test_bad_hyperparameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        ESP_1A.default_params().replace(**{field: value})
+    with pytest.raises(ValueError, match=field):
+        ESP_1A.check_params(dataclasses.replace(ESP_1A.default_params(), **{field: value}))
+
+
+@pytest.mark.parametrize(
+    "option, value",
+    [("grow", "yes"), ("max_units", 0), ("subpop_size", 3), ("burst_threshold", 0),
+     ("initial_units", 11), ("relax", 0), ("subpop_size", 2.5), ("colour", 1)],
+)  # fmt: skip
+def test_bad_options_name_the_option(option, value):
+    with pytest.raises(ValueError, match=option):
+        esp.make(TASK_1A, **{option: value})
+
+
+# solving 1a, and the saved controller -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def solved_1a():
+    return solve.solve(solve.seed_keys(0, 3), ESP_1A, NET_1A, TASK_1A, max_evaluations=20_000)
+
+
+def test_solves_1a(solved_1a):
+    ev = np.asarray(solved_1a.evaluations)
+    print("ESP 1a evaluations (paper: 289):", ev.tolist())
+    assert bool(solved_1a.solved.all())
+    assert np.all(ev >= 1) and np.all(ev < 5_000)
+    assert np.all(np.asarray(solved_1a.best_fitness) == TASK_1A.solve_steps + 1)
+
+
+def test_saved_controller_replays_the_same_steps(tmp_path, solved_1a):
+    from experiments import controller
+
+    path = tmp_path / "best.json"
+    w = np.asarray(solved_1a.best_weights[0])
+    controller.save(path, NET_1A, w, TASK_1A)
+    net2, w2, task2 = controller.load(path)
+    config = episode.EpisodeConfig(max_steps=1_000, compaction="none")
+    params = TASK_1A.default_params()
+    a = episode.run(
+        NET_1A.apply,
+        jnp.asarray(w, jnp.float32)[None],
+        NET_1A.init_carry()[None],
+        TASK_1A,
+        params,
+        config,
+    )
+    b = episode.run(net2.apply, jnp.asarray(w2, jnp.float32)[None], net2.init_carry()[None],
+                    task2, task2.default_params(), config)  # fmt: skip
+    assert int(a.balanced[0]) == int(b.balanced[0]) == 1_000
