@@ -97,3 +97,38 @@ def test_preset_reaches_the_results_file(tmp_path):
     assert cfg["settings"]["preset"] == "g07"
     assert cfg["strategy"]["stagnation"] == "burst"
     assert cfg["hparams"]["cauchy_scale"] == 0.3 and cfg["hparams"]["stagnation_gens"] == 20
+
+
+def test_methods_lists_every_method_with_its_options(capsys):
+    assert cli.main(["methods"]) == 0
+    out = capsys.readouterr().out
+    for name in ("cosyne", "rwg", "cne", "sane", "esp", "ep", "cmaes", "evosax:<Strategy>"):
+        assert name in out
+    assert "options (--option NAME=VALUE): grow=True" in out  # ESP's
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--method", "tabu"], "unknown method 'tabu'; methods: cosyne, rwg, cne"),
+        (["--method", "rwg", "--option", "bogus=1"], "its options: network, batch"),
+        (["--method", "rwg", "--option", "batch=x"], "'x' is not a valid int"),
+        (["--method", "esp", "--subpop-size", "10"], "--subpop-size does not apply to esp"),
+        (["--option", "grow=false"], "--option is for the baseline methods"),
+        (["--method", "cne", "--set", "mutation=0.1"], "unknown setting 'mutation' for cne"),
+    ],
+)
+def test_bad_method_settings_exit_2_listing_what_is_allowed(capsys, argv, message):
+    assert cli.main(["solve", "--task", "1a", "--seeds", "1", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cosyne-jax solve: error:") and message in err, err
+
+
+def test_reproduce_with_a_baseline_ranks_it_beside_the_paper(tmp_path):
+    out = tmp_path / "r"
+    argv = ["reproduce", "--rows", "1a", "--methods", "cosyne,rwg", "--seeds", "2"]
+    assert cli.main([*argv, "--max-evals", "3000", "--out", str(out)]) == 0
+    report = (out / "report.md").read_text()
+    assert "| rwg |" in report and "Rank by mean evaluations" in report
+    rwg = json.loads((out / "cells" / "1a__rwg.json").read_text())
+    assert rwg["paper_mean_evaluations"] == 199 and rwg["config"]["strategy"]["batch"] == 20
