@@ -20,6 +20,8 @@ from experiments.commands.solve import check_run_arguments, parse_assignment
 from experiments.io import check_output_folder, write_json_atomic, write_text_atomic
 from physics import checks
 
+# Baselines whose 2b cells need 10^5-10^6 evaluations per run (docs/baselines.md).
+SLOW_ON_2B = ("rwg", "cne", "sane")
 # What a reproduction folder holds; any of them means the folder is taken.
 OUTPUTS = ("cells", "report.md")
 
@@ -142,6 +144,14 @@ def run(args) -> int:
     out = Path(args.out)
     todo = cells_of(args)
     print(f"reproducing {len(todo)} cell(s), {args.seeds} seeds each, into {out}", flush=True)
+    heavy = [c for c in todo if c.task == "2b" and c.method in SLOW_ON_2B]
+    if heavy:
+        names = ", ".join(f"{c.row} {c.method}" for c in heavy)
+        print(
+            f"note: {names} take hundreds of thousands of evaluations per run (the paper's "
+            "means); on a 2-core machine expect tens of minutes for these cells",
+            flush=True,
+        )
     saved = {i: _saved(report.cell_file(out, c), c, args) for i, c in enumerate(todo)}
     found = []
     t_all = time.perf_counter()
