@@ -28,7 +28,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cosyne_jax import operators
 from physics import checks
@@ -119,11 +118,7 @@ def check_params(hparams: CosyneParams) -> CosyneParams:
     """
     if not isinstance(hparams, CosyneParams):
         raise TypeError(f"hparams must be CosyneParams, got {type(hparams).__name__}")
-    if checks.is_concrete(hparams.mutation_rate):
-        checks.check_finite("mutation_rate", hparams.mutation_rate)
-        rate = np.asarray(hparams.mutation_rate, np.float64)
-        if np.any(rate < 0) or np.any(rate > 1):
-            raise ValueError(f"mutation_rate must lie in [0, 1], got {hparams.mutation_rate}")
+    checks.check_probability("mutation_rate", hparams.mutation_rate)
     for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "stagnation_gens"):
         checks.check_positive(name, getattr(hparams, name))
     checks.check_integral("stagnation_gens", hparams.stagnation_gens)

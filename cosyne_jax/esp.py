@@ -38,7 +38,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cosyne_jax import ga, neuron_nets
 from physics import checks
@@ -159,11 +158,7 @@ def check_params(hparams: EspParams) -> EspParams:
     """
     if not isinstance(hparams, EspParams):
         raise TypeError(f"hparams must be EspParams, got {type(hparams).__name__}")
-    if checks.is_concrete(hparams.mutation_rate):
-        checks.check_finite("mutation_rate", hparams.mutation_rate)
-        rate = np.asarray(hparams.mutation_rate, np.float64)
-        if np.any(rate < 0) or np.any(rate > 1):
-            raise ValueError(f"mutation_rate must lie in [0, 1], got {hparams.mutation_rate}")
+    checks.check_probability("mutation_rate", hparams.mutation_rate)
     for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale"):
         checks.check_positive(name, getattr(hparams, name))
     checks.check_nonnegative("lesion_threshold", hparams.lesion_threshold)

@@ -37,7 +37,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from cosyne_jax import ga, neuron_nets
 from physics import checks
@@ -117,12 +116,7 @@ def check_params(hparams: SaneParams) -> SaneParams:
     if not isinstance(hparams, SaneParams):
         raise TypeError(f"hparams must be SaneParams, got {type(hparams).__name__}")
     for name in _RATES:
-        value = getattr(hparams, name)
-        if checks.is_concrete(value):
-            checks.check_finite(name, value)
-            rate = np.asarray(value, np.float64)
-            if np.any(rate < 0) or np.any(rate > 1):
-                raise ValueError(f"{name} must lie in [0, 1], got {value}")
+        checks.check_probability(name, getattr(hparams, name))
     for name in ("cauchy_scale", "cauchy_cut", "init_range"):
         checks.check_positive(name, getattr(hparams, name))
     return hparams

@@ -1,4 +1,4 @@
-"""Checkpoints: a run's carry as ``.npz`` (no pickle), so a stopped sweep resumes exactly.
+"""Checkpoints: a run's carry as plain ``.npz`` arrays, so a stopped sweep resumes exactly.
 
 A carry is saved leaf by leaf in ``jax.tree.flatten`` order, PRNG keys as their raw data, with the
 batch it belongs to. Loading checks it against a fresh carry of the same batch (shapes, dtypes,

@@ -82,3 +82,13 @@ def check_float_array(name: str, value) -> None:
         dtype = np.asarray(value).dtype
     if not np.issubdtype(dtype, np.floating):
         raise TypeError(f"{name} must be a float array, got dtype {dtype}; use .astype(float)")
+
+
+def check_probability(name: str, value) -> None:
+    """Raise ValueError unless every entry of a concrete `value` is finite and in [0, 1]."""
+    if not is_concrete(value):
+        return
+    check_finite(name, value)
+    arr = np.asarray(value, dtype=np.float64)
+    if np.any(arr < 0) or np.any(arr > 1):
+        raise ValueError(f"{name} must lie in [0, 1], got {np.asarray(value).tolist()}")
