@@ -6,7 +6,8 @@ Times (compile reported apart) a double-pole batch driven by a fixed linear cont
 LQR gain, force = 10 tanh(W . s), failed carts frozen by a mask), for batches of
 1, 64, 1024 and 16,384 carts in float32 and float64. Then the mixed-batch test of the episode
 runner: 2,048 networks of which one balances 100,000 steps and the rest fail early, against
-that one alone.
+that one alone; and a first generation of 65,536 random 2b networks (growing chunks against
+fixed 64-decision chunks).
 With --c-reference it runs a C simulator of the same equations that you built yourself (not part
 of this repository; it must take the same arguments as this script passes it) in the same process
 tree, one core and two, and prints each JAX figure as a ratio to it.
@@ -28,7 +29,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from experiments.io import versions, write_json_atomic  # noqa: E402
-from physics import cartpole, episode, tasks, xla_cpu  # noqa: E402
+from physics import cartpole, compaction, episode, tasks, xla_cpu  # noqa: E402
 
 LQR = np.array([-0.21069466, -0.3681912, -6.44223865, -1.69113478, 4.48053032, 0.37003677])
 
@@ -104,7 +105,7 @@ def mixed_batch(batch=2048):
     run_one = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((1, 0)), task, params, cfg))
     flat = episode.EpisodeConfig(compaction="none")
     run_flat = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, flat))
-    other = "buckets" if episode.resolve_compaction(cfg) == "groups" else "groups"
+    other = "buckets" if compaction.resolve(cfg) == "groups" else "groups"
     alt = episode.EpisodeConfig(compaction=other)
     run_alt = jax.jit(lambda w: episode.run(policy, w, jnp.zeros((batch, 0)), task, params, alt))
     c_m, t_m = time_call(run_mixed, mixed)
@@ -117,7 +118,7 @@ def mixed_batch(batch=2048):
         batch=batch,
         longest=int(stats.balanced.max()),
         failing_within_50=int(jnp.sum(stats.balanced[1:] < 50)),
-        compaction=episode.resolve_compaction(cfg),
+        compaction=compaction.resolve(cfg),
         mixed_s=round(t_m, 4),
         mixed_other_compaction_s=round(t_a, 4),
         other_compaction_compile_s=round(c_a, 2),
@@ -133,6 +134,39 @@ def mixed_batch(batch=2048):
         f"(target <= 3); compile {c_m:.1f} s ({out['compaction']}); with {other} compaction "
         f"{t_a:.3f} s, compile {c_a:.1f} s; random population {t_r:.3f} s, "
         f"uncompacted {t_rf:.3f} s",
+        flush=True,
+    )
+    return out
+
+
+def random_population(batch=65_536):
+    """A first generation on 2b: `batch` random one-unit recurrent networks, U[-10, 10].
+
+    Timed with the default chunk schedule (first chunk 8 decisions, doubling with the episode's
+    age) and with fixed 64-decision chunks (``first_chunk=64``), in one run.
+    """
+    from cosyne_jax import networks
+
+    task = tasks.make("2b")
+    net = networks.for_task(task)
+    params = task.default_params()
+    w = jax.random.uniform(jax.random.key(0), (batch, net.num_weights), minval=-10, maxval=10)
+    carry = jnp.broadcast_to(net.init_carry(), (batch, *net.init_carry().shape))
+    out = dict(batch=batch)
+    for label, first in (("growing", None), ("fixed_64", 64)):
+        cfg = episode.EpisodeConfig(first_chunk=first)
+        fn = jax.jit(lambda w, cfg=cfg: episode.run(net.apply, w, carry, task, params, cfg))
+        compile_s, run_s = time_call(fn, w)
+        out[label] = dict(run_s=round(run_s, 4), us_per_network=run_s / batch * 1e6)
+        out[label]["compile_s"] = round(compile_s, 2)
+    stats = fn(w)
+    out["mean_decisions"] = float(jnp.mean(stats.balanced + 1))
+    g, f = out["growing"], out["fixed_64"]
+    print(
+        f"random 2b population of {batch} (mean {out['mean_decisions']:.1f} decisions per "
+        f"network): {g['us_per_network']:.2f} us per network with growing chunks, "
+        f"{f['us_per_network']:.2f} us with fixed 64-decision chunks "
+        f"({f['run_s'] / g['run_s']:.1f}x)",
         flush=True,
     )
     return out
@@ -184,6 +218,7 @@ def main(argv=None):
             )
     if not args.skip_mixed:
         result["mixed_batch"] = mixed_batch()
+        result["random_population"] = random_population()
     if args.json:
         write_json_atomic(args.json, result)
         print(f"wrote {args.json}")

@@ -4,9 +4,10 @@ A policy is any function ``policy(policy_params, carry, observation) -> (carry, 
 controller, ``output`` the logistic unit's y in [0, 1] that the task maps to a force
 (``Task.transition``: the one rule for every path that simulates a decision). ``run`` simulates
 one flat batch of B lanes (callers flatten seeds x members into it) until every lane has failed
-or reached the cap: a ``lax.while_loop`` over fixed-length ``lax.scan`` chunks, the live lanes
-compacted between chunks (``physics.compaction``), so one lane balancing 100,000 steps in a batch
-of 2,048 costs about as much as that lane alone.
+or reached the cap: a ``lax.while_loop`` over ``lax.scan`` chunks, the live lanes compacted
+between chunks (``physics.compaction``), so one lane balancing 100,000 steps in a batch of 2,048
+costs about as much as that lane alone. Chunks start short and double with the episode's age
+(``EpisodeConfig.first_chunk``), so a lane that fails early costs about the decisions it ran.
 
 Only per-lane statistics come back; ``trajectory`` records one episode when it is wanted.
 
@@ -19,6 +20,7 @@ over or static), or every call traces and compiles again::
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -34,6 +36,7 @@ Policy = Callable[[Any, Any, Array], tuple[Any, Array]]
 
 JIGGLE_MODES = ("none", "state", "observation")
 COMPACTIONS = compaction.COMPACTIONS
+FIRST_CHUNK = 8  # measured: 2b random networks fail after about 7 decisions
 JIGGLE_WINDOW = 100  # Gruau et al.'s damping term looks at the last 100 steps
 
 
@@ -43,7 +46,13 @@ class EpisodeConfig:
 
     Attributes:
       max_steps: the cap on decisions per episode (100,000 solves a task; 1,000 for damping).
-      chunk: decisions per ``lax.scan`` chunk between early-exit and compaction checks.
+      chunk: the most decisions per chunk between early-exit and compaction checks.
+      first_chunk: the first chunk's length (``chunk`` must be a multiple; default: the largest
+        of 8, 4, 2, 1 that divides ``chunk``). A chunk runs as
+        many ``first_chunk``-long scans as the batch's live lanes have decisions behind them
+        (1, 1, 2, 4, ... up to ``chunk / first_chunk``), so a lane that fails after k decisions
+        costs fewer than 2 k + ``first_chunk`` of them: a population of random networks, most of
+        which fail within ten decisions, costs a few decisions per network, not ``chunk``.
       jiggle: what the damping fitness needs recorded: ``"none"``; ``"state"`` (post-action
         |x| + |x_dot| + |theta_1| + |theta_1_dot| of each in-bounds step, Gruau/NEAT); or
         ``"observation"`` (sum of |first four inputs| before each decision, G07's variant).
@@ -63,12 +72,13 @@ class EpisodeConfig:
         its live lanes fill them (B, then the powers of two below it down to the smallest that
         is at least ``group_batch``; the group loop takes the lanes of that last size): on a
         wide batch XLA spreads each step over the CPU's cores, which a group loop does not.
-      unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``chunk`` must be a
-        multiple); larger values cut the loop's per-step overhead, which dominates small batches.
+      unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``first_chunk`` must be
+        a multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """
 
     max_steps: int = SOLVE_STEPS
     chunk: int = 64
+    first_chunk: int | None = None
     jiggle: str = "none"
     min_bucket: int = 1
     bucket_factor: int = 4
@@ -80,6 +90,9 @@ class EpisodeConfig:
     def __post_init__(self):
         checks.check_int("max_steps", self.max_steps, minimum=1)
         checks.check_int("chunk", self.chunk, minimum=1)
+        if self.first_chunk is None:
+            object.__setattr__(self, "first_chunk", math.gcd(self.chunk, FIRST_CHUNK))
+        checks.check_int("first_chunk", self.first_chunk, minimum=1)
         checks.check_int("min_bucket", self.min_bucket, minimum=1)
         checks.check_int("bucket_factor", self.bucket_factor, minimum=2)
         checks.check_choice("jiggle", self.jiggle, JIGGLE_MODES)
@@ -103,8 +116,14 @@ class EpisodeConfig:
                 f"group_batch ({self.group_batch}) must be at least the widest group size "
                 f"({sizes[0]})"
             )
-        if self.chunk % self.unroll:
-            raise ValueError(f"chunk ({self.chunk}) must be a multiple of unroll ({self.unroll})")
+        if self.chunk % self.first_chunk:
+            raise ValueError(
+                f"chunk ({self.chunk}) must be a multiple of first_chunk ({self.first_chunk})"
+            )
+        if self.first_chunk % self.unroll:
+            raise ValueError(
+                f"first_chunk ({self.first_chunk}) must be a multiple of unroll ({self.unroll})"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,13 +177,23 @@ def _lane_step(policy, task, config, shared_params, lane, _):
 
 
 def _chunk(policy, task, config, shared_params, lanes):
-    """Run `config.chunk` decisions on a batch of lanes (vmapped over lanes)."""
+    """Advance a batch of lanes by one chunk: ``first_chunk``-long vmapped scans, as many as the
+    live lanes have decisions behind them (at least one, at most ``chunk / first_chunk``).
+
+    Live lanes have advanced at every decision, so the most decisions any live lane has balanced
+    is the batch's age; doubling the chunk with the age keeps the decisions run past a lane's
+    failure below its own length (plus one first chunk). Only the cost depends on this schedule:
+    every decision of a lane is the same computation whatever the chunking.
+    """
+    base = config.first_chunk
 
     def one(lane):
         step = lambda ln, x: _lane_step(policy, task, config, shared_params, ln, x)
-        return jax.lax.scan(step, lane, None, length=config.chunk, unroll=config.unroll)[0]
+        return jax.lax.scan(step, lane, None, length=base, unroll=config.unroll)[0]
 
-    return jax.vmap(one)(lanes)
+    age = jnp.max(jnp.where(lanes["done"], 0, lanes["balanced"]))
+    scans = jnp.clip(age // base, 1, config.chunk // base)
+    return jax.lax.fori_loop(0, scans, lambda _, ln: jax.vmap(one)(ln), lanes)
 
 
 def run(

@@ -60,6 +60,9 @@ COMPACTIONS = [
     dict(compaction="groups", group_sizes=(8, 1), group_batch=16),
     # group_batch that is not a power of two: the wide phase stops at 32 lanes.
     dict(compaction="groups", group_sizes=(4, 1), group_batch=20, unroll=2),
+    # Chunk schedules: one decision first (doubling to 32), and fixed 32-decision chunks.
+    dict(compaction="groups", first_chunk=1),
+    dict(compaction="buckets", first_chunk=32),
 ]
 
 
@@ -218,7 +221,9 @@ def test_trajectory_agrees_with_run(x64):
         (dict(jiggle="x"), "unknown jiggle"),
         (dict(max_steps=1.5), "max_steps must be an integer"),
         (dict(unroll=0), "unroll"),
-        (dict(chunk=64, unroll=5), "chunk \\(64\\) must be a multiple of unroll \\(5\\)"),
+        (dict(chunk=64, unroll=5), "first_chunk \\(8\\) must be a multiple of unroll \\(5\\)"),
+        (dict(chunk=64, first_chunk=48), "chunk \\(64\\) must be a multiple of first_chunk"),
+        (dict(first_chunk=0), "first_chunk"),
         (dict(compaction="lanes"), "unknown compaction"),
         (dict(group_sizes=()), "group_sizes"),
         (dict(group_sizes=[16, 1]), "group_sizes"),
