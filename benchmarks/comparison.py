@@ -1,6 +1,6 @@
 """The whole neuroevolution comparison of Tables 1-4: every method x row x seeds, timed.
 
-    python benchmarks/comparison.py --out DIR [--seeds 50] [--rows ...] [--methods paper]
+    python benchmarks/comparison.py --out DIR [--seeds 50] [--rows ...] [--methods paper] [--jobs J]
 
 Runs ``cosyne-jax reproduce`` (compilation included, a fresh compilation cache unless
 ``--warm``) and prints, per cell, our mean beside the paper's with their ratio (the fidelity
@@ -27,6 +27,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rows", default="1a,1b,2a,2b,2b-damping")
     ap.add_argument("--methods", default="paper")
+    ap.add_argument("--jobs", type=int, help="cells at a time (reproduce's default: the cores)")
     ap.add_argument("--warm", action="store_true", help="keep the persistent compilation cache")
     args = ap.parse_args()
     out = Path(args.out)
@@ -36,6 +37,8 @@ def main() -> int:
     cmd = [sys.executable, "-m", "experiments.cli", "reproduce", "--out", str(out)]
     cmd += ["--seeds", str(args.seeds), "--seed", str(args.seed), "--rows", args.rows]
     cmd += ["--methods", args.methods]
+    if args.jobs is not None:
+        cmd += ["--jobs", str(args.jobs)]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, env=env)
     total = time.perf_counter() - t0
@@ -68,7 +71,9 @@ def main() -> int:
             f"{r['solved']:3d}/{r['runs']:<3d} {r['wall_s']:6.1f} s (compile {r['compile_s']:.1f})"
         )
     print(f"\nwhole comparison: {total:.1f} s (the command, compilation included)")
-    summary = dict(total_s=total, seeds=args.seeds, seed=args.seed, cells=rows, argv=cmd[3:])
+    summary = dict(
+        total_s=total, seeds=args.seeds, seed=args.seed, jobs=args.jobs, cells=rows, argv=cmd[3:]
+    )
     (out / "comparison.json").write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 

@@ -2,7 +2,11 @@
 
 Each cell is one compiled run over all its seeds (``experiments.results.run_cell``) and leaves
 a results JSON under ``DIR/cells/``; ``--resume`` skips the cells already there (a stopped
-reproduction loses nothing it finished; a damaged cell file is run again). ``report.md`` lays the
+reproduction loses nothing it finished; a damaged cell file is run again). ``--jobs J`` runs J
+cells at a time, each on its own thread: on the CPU a cell's group loop keeps one core busy, so
+J = the number of cores uses them all, and every cell computes exactly what it computes alone
+(its program, inputs and layout do not change; only the wall times it reports include the
+sharing). ``report.md`` lays the
 numbers out like the paper's tables, with the paper's own figures beside them, and per row two
 plots: the distribution of evaluations across runs, and best fitness against evaluations.
 """
@@ -11,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import os
+import threading
 import time
 from pathlib import Path
 
@@ -43,6 +49,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true", help="skip cells already in --out")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        help="cells run at a time (default: the CPU cores on the CPU backend, else 1); the "
+        "results do not depend on it",
+    )
     p.add_argument(
         "--preset",
         choices=tuple(cosyne.PRESETS),
@@ -106,7 +118,20 @@ def budget(args, cell: cells.Cell) -> int:
     return methods.default_budget(cell.method, cell.row)
 
 
+def jobs(args) -> int:
+    """``--jobs``, or its default: the cores this process may use on the CPU backend, else 1."""
+    if args.jobs is not None:
+        return args.jobs
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return 1
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+
+
 def check(args) -> None:
+    if args.jobs is not None:
+        checks.check_int("--jobs", args.jobs, minimum=1, maximum=256)
     if args.max_evals is None:
         args_for_checks = argparse.Namespace(**{**vars(args), "max_evals": 1})
         check_run_arguments(args_for_checks)
@@ -140,6 +165,40 @@ def _saved(path: Path, cell: cells.Cell, args) -> dict | None:
     return saved
 
 
+def run_parallel(items: list, fn, workers: int) -> dict:
+    """{item: fn(item)}, `workers` items at a time, each on a daemon thread.
+
+    The first error stops the start of further items and is raised once the running ones end;
+    the threads are daemons and the main thread waits in short joins, so Ctrl-C stops the
+    command at once (whatever the running cells finished is already on disk).
+    """
+    todo, done, errors = list(items), {}, []
+    lock = threading.Lock()
+
+    def worker():
+        while True:
+            with lock:
+                if errors or not todo:
+                    return
+                item = todo.pop(0)
+            try:
+                done[item] = fn(item)
+            except BaseException as err:  # noqa: BLE001 - re-raised in the main thread
+                with lock:
+                    errors.append(err)
+                return
+
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(workers)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        while t.is_alive():
+            t.join(0.2)
+    if errors:
+        raise errors[0]
+    return done
+
+
 def run(args) -> int:
     out = Path(args.out)
     todo = cells_of(args)
@@ -153,41 +212,51 @@ def run(args) -> int:
             flush=True,
         )
     saved = {i: _saved(report.cell_file(out, c), c, args) for i, c in enumerate(todo)}
-    found = []
     t_all = time.perf_counter()
-    pending = [c for i, c in enumerate(todo) if saved[i] is None]
-    # Compile the cells' programs on a second thread, in order, while the first ones run: XLA's
-    # compiler and the simulation then use both cores.
-    ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
-    for c in pending[1:]:
-        ahead.submit(results.precompile, c, args.seeds, args.seed, budget(args, c))
-    try:
-        for k, cell in enumerate(todo, 1):
-            head = f"[{k}/{len(todo)}] {cell.row} {cell.method}"
-            if saved[k - 1] is not None:
-                print(f"{head}: done earlier, skipped", flush=True)
-                found.append(saved[k - 1])
-                continue
-            last = [0.0]
+    pending = [i for i in range(len(todo)) if saved[i] is None]
+    # Longest first (by the default budget, which follows the paper's mean), so that with
+    # several jobs the heavy cells do not start last.
+    pending.sort(key=lambda i: -methods.default_budget(todo[i].method, todo[i].row))
+    for i in range(len(todo)):
+        if saved[i] is not None:
+            print(f"[{i + 1}/{len(todo)}] {todo[i].row} {todo[i].method}: done earlier, skipped")
+    print_lock = threading.Lock()
 
-            def log(line, head=head, last=last):
-                now = time.perf_counter()
-                if now - last[0] > 2.0:
-                    last[0] = now
+    def run_one(i: int) -> dict:
+        cell = todo[i]
+        head = f"[{i + 1}/{len(todo)}] {cell.row} {cell.method}"
+        last = [0.0]
+
+        def log(line):
+            now = time.perf_counter()
+            if now - last[0] > 2.0:
+                last[0] = now
+                with print_lock:
                     print(f"{head}: {line.strip()}", flush=True)
 
-            res, *_ = results.run_cell(cell, args.seeds, args.seed, budget(args, cell), 5, log=log)
-            write_json_atomic(report.cell_file(out, cell), res)
-            found.append(res)
-            ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
+        res, *_ = results.run_cell(cell, args.seeds, args.seed, budget(args, cell), 5, log=log)
+        write_json_atomic(report.cell_file(out, cell), res)
+        ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
+        with print_lock:
             print(
                 f"{head}: mean {res['mean_evaluations']:,.0f}, median "
                 f"{res['median_evaluations']:,.0f}, solved {res['solved_count']}/{res['runs']}, "
                 f"ERT {ert} (wall {res['wall_s']:.1f} s, compile {res['compile_s']:.1f} s)",
                 flush=True,
             )
+        return res
+
+    # Compile the cells' programs on one more thread, in the order they start, while the first
+    # ones run: XLA's compiler and the simulations then overlap.
+    workers = min(jobs(args), max(1, len(pending)))
+    ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    for i in pending[workers:]:
+        ahead.submit(results.precompile, todo[i], args.seeds, args.seed, budget(args, todo[i]))
+    try:
+        saved.update(run_parallel(pending, run_one, workers))
     finally:
         ahead.shutdown(wait=False, cancel_futures=True)
+    found = [saved[i] for i in range(len(todo))]
     total = time.perf_counter() - t_all
     figures = {}
     for row in dict.fromkeys(c.row for c in todo):

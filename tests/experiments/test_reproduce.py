@@ -15,8 +15,27 @@ def out(tmp_path_factory):
     pytest.importorskip("evosax")
     folder = tmp_path_factory.mktemp("repro")
     methods = ["--methods", "cosyne,evosax:CMA_ES", "--set", "evosax:CMA_ES:std_init=3"]
-    assert cli.main([*ARGS, *methods, "--out", str(folder)]) == 0
+    assert cli.main([*ARGS, *methods, "--out", str(folder), "--jobs", "2"]) == 0
     return folder
+
+
+def _numbers(cell: dict) -> dict:
+    return {k: v for k, v in cell.items() if k not in ("wall_s", "compile_s", "versions")}
+
+
+def test_cells_run_side_by_side_compute_what_they_compute_alone(tmp_path):
+    # Two cells on two threads at once, then one at a time: the same numbers, bit for bit.
+    args = ["reproduce", "--rows", "1a,1b", "--seeds", "4", "--max-evals", "3000"]
+    args += ["--methods", "cosyne,rwg"]
+    found = {}
+    for jobs in ("2", "1"):
+        folder = tmp_path / f"jobs{jobs}"
+        assert cli.main([*args, "--out", str(folder), "--jobs", jobs]) == 0
+        found[jobs] = {
+            f.name: _numbers(json.loads(f.read_text())) for f in (folder / "cells").glob("*.json")
+        }
+    assert len(found["1"]) == 4
+    assert found["2"] == found["1"]
 
 
 def test_cells_and_report_are_written(out):
@@ -56,6 +75,7 @@ def test_refusals_exit_2_and_change_nothing(out, capsys):
         (["--rows", "3c"], "unknown --rows entry .3c.; allowed"),
         (["--methods", "cosyne,tabu"], "unknown method 'tabu'"),
         (["--methods", ""], "--methods is empty"),
+        (["--jobs", "0"], "--jobs must be"),
         (["--set", "evosax:SNES:std_init=2"], "not in --methods"),
         (["--set", "cosyne:mutation_rate=2"], r"mutation_rate must lie in \[0, 1\]"),
     ],
