@@ -162,12 +162,6 @@ jax.tree_util.register_dataclass(
 )
 
 
-def _uniform_population(key, shape, init_range):
-    # Weights take JAX's default float: float32, or float64 when x64 is enabled.
-    dtype = jnp.zeros(()).dtype
-    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
-
-
 @dataclasses.dataclass(frozen=True)
 class Cosyne:
     """The strategy: a pure (init, ask, tell) triple over a static config.
@@ -201,7 +195,7 @@ class Cosyne:
     def init(self, key: Array, hparams: CosyneParams) -> CosyneState:
         cfg = self.config
         p, n, m = cfg.population_size, cfg.num_weights, cfg.subpop_size
-        pop = _uniform_population(key, (p, n), hparams.init_range)
+        pop = operators.symmetric_uniform(key, (p, n), hparams.init_range)
         rows = jnp.arange(p)
         return CosyneState(
             population=pop,
@@ -285,7 +279,7 @@ class Cosyne:
                 )
                 fresh = best_weights[None, :] + noise
             else:
-                fresh = _uniform_population(key_reset, (p, n), hparams.init_range)
+                fresh = operators.symmetric_uniform(key_reset, (p, n), hparams.init_range)
             new_pop = jnp.where(do_reset, fresh, new_pop)
             new_fit = jnp.where(do_reset, -jnp.inf, new_fit)
             has_fit = jnp.where(do_reset, False, has_fit)

@@ -32,7 +32,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from cosyne_jax import neuron_nets, rwg
+from cosyne_jax import neuron_nets, operators, rwg
 from physics import checks
 
 Array = jax.Array
@@ -201,7 +201,7 @@ class Ep:
 
     def init(self, key: Array, hparams: EpParams) -> EpState:
         cfg = self.config
-        x = rwg.guesses(key, (cfg.mu, cfg.num_free), hparams.init_range)
+        x = operators.symmetric_uniform(key, (cfg.mu, cfg.num_free), hparams.init_range)
         delta = jnp.full_like(x, hparams.delta0)
         return EpState(
             parents=x,

@@ -39,7 +39,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from cosyne_jax import ga, neuron_nets
+from cosyne_jax import esp_lesion, ga, neuron_nets, operators
 from physics import checks
 
 Array = jax.Array
@@ -216,12 +216,6 @@ jax.tree_util.register_dataclass(
 )
 
 
-def _uniform(key: Array, shape, init_range) -> Array:
-    # Genes take JAX's default float: float32, or float64 when x64 is enabled.
-    dtype = jnp.zeros(()).dtype
-    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
-
-
 def neuron_fitness(trials: Array, fitness: Array, counted: Array, subpop_size: int) -> Array:
     """(Z, n) mean fitness of the trials each neuron took part in; 0 for a neuron never tried.
 
@@ -314,18 +308,10 @@ class Esp:
             return jnp.ones((cfg.gene_length,), bool)
         return jnp.concatenate([jnp.ones((cfg.num_inputs,), bool), active])
 
-    def _lesion_rows(self, active: Array) -> tuple[Array, Array]:
-        """(evaluate (P,), unit masks (P, Z)) of the lesion test: row 0 intact, 1 + k without k."""
-        p, z = self.population_size, self.config.max_units
-        lesioned = jnp.arange(p) - 1  # the slot row r knocks out; -1 and >= Z knock out none
-        masks = active[None, :] & (jnp.arange(z)[None, :] != lesioned[:, None])
-        evaluate = (lesioned == -1) | ((lesioned < z) & active[jnp.clip(lesioned, 0, z - 1)])
-        return evaluate, masks
-
     def init(self, key: Array, hparams: EspParams) -> EspState:
         cfg = self.config
         z, n, g, p = cfg.max_units, cfg.subpop_size, cfg.gene_length, cfg.population_size
-        neurons = _uniform(key, (z, n, g), hparams.init_range)
+        neurons = operators.symmetric_uniform(key, (z, n, g), hparams.init_range)
         active = jnp.arange(z) < cfg.initial_units
         center = neurons[:, 0]
         minus_inf = jnp.array(-jnp.inf, jnp.float32)
@@ -360,7 +346,7 @@ class Esp:
         # Lesion test: the center network with one unit masked off per row. In an FR network
         # the output is the first active unit (neuron_nets), so lesioning that unit hands the
         # output to the next active one: the network without that unit, as compaction gives.
-        _, masks = self._lesion_rows(state.active)
+        _, masks = esp_lesion.rows(state.active, cfg.population_size)
         center = jnp.broadcast_to(state.center[None], (p, *state.center.shape))
         lesion_pop = net.pack(center, masks)
         population = jnp.where(state.lesioning, lesion_pop, trial_pop)
@@ -408,49 +394,6 @@ class Esp:
             removed=jnp.array(False),
         )
 
-    def _tell_lesion(self, key: Array, state: EspState, fitness, hparams):
-        """A lesion test: remove the least needed unit, or else add a fresh subpopulation."""
-        cfg = self.config
-        z, n, g = cfg.max_units, cfg.subpop_size, cfg.gene_length
-        key_pop, key_rec = jax.random.split(key)
-        intact = fitness[0]
-        lesioned = jnp.where(state.active, fitness[1 : 1 + z], -jnp.inf)
-        weakest = jnp.argmax(lesioned)
-        units = jnp.sum(state.active)
-        remove = (lesioned[weakest] >= hparams.lesion_threshold * intact) & (units > 1)
-        add = ~remove & (units < z)
-        slot = jnp.argmin(state.active)  # the first free slot
-
-        # A new subpopulation is random (not burst around anything); the center takes its first
-        # neuron as the new unit. FR: every unit gets a fresh random weight from the new unit
-        # (the ESP code appends one random connection to each neuron).
-        new_pop = _uniform(key_pop, (n, g), hparams.init_range)
-        grown = state.center
-        if cfg.recurrent:
-            column = _uniform(key_rec, (z,), hparams.init_range)
-            grown = grown.at[:, cfg.num_inputs + slot].set(column)
-        grown = grown.at[slot].set(new_pop[0])
-        slots = jnp.arange(z)
-        active = jnp.where(remove & (slots == weakest), False, state.active)
-        fresh = add & (slots == slot)
-        return dict(
-            neurons=jnp.where(fresh[:, None, None], new_pop[None], state.neurons),
-            active=active | fresh,
-            fresh=fresh,
-            center=jnp.where(add, grown, state.center),
-            # Fitness just measured: of the lesioned network after a removal, else of the intact
-            # one (a unit added now has none yet).
-            center_fitness=jnp.where(remove, lesioned[weakest], intact),
-            phase_best=state.phase_best,
-            prev_best=state.prev_best,
-            perf_queue=state.perf_queue,
-            perf_count=state.perf_count,
-            lesioning=jnp.array(False),
-            burst=jnp.array(True),
-            added=add,
-            removed=remove,
-        )
-
     def tell(
         self,
         key: Array,
@@ -472,7 +415,7 @@ class Esp:
 
         trial = self._tell_trials(key_trials, state, population, fitness, hparams)
         if cfg.grow:
-            lesion = self._tell_lesion(key_lesion, state, fitness, hparams)
+            lesion = esp_lesion.decide(key_lesion, cfg, state, fitness, hparams)
             new = jax.tree.map(lambda a, b: jnp.where(state.lesioning, a, b), lesion, trial)
         else:
             new = trial
@@ -487,7 +430,7 @@ class Esp:
         )(jax.random.split(key_burst, cfg.max_units), new["center"])
         hit = burst & active & ~new["fresh"]
         neurons = jnp.where(hit[:, None, None], deltified, new["neurons"])
-        evaluate, _ = self._lesion_rows(active)
+        evaluate, _ = esp_lesion.rows(active, cfg.population_size)
         evaluate = jnp.where(new["lesioning"], evaluate, True)
 
         return EspState(

@@ -48,6 +48,13 @@ def eq1_probabilities(fitness: Array, has_fitness: Array, num_subpops: int) -> A
     return jnp.where(has_fitness, prob, 0.0)
 
 
+def symmetric_uniform(key: Array, shape, init_range: Array | float) -> Array:
+    """U[-init_range, init_range] in JAX's default float (float32, or float64 under x64): the
+    initial weights and genes of every strategy here."""
+    dtype = jnp.zeros(()).dtype
+    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
+
+
 def truncated_cauchy(key: Array, shape, scale: Array, cut: Array, dtype=None) -> Array:
     """Cauchy(0, scale) conditioned on |d| <= cut: what redrawing while |d| > cut samples."""
     dtype = jnp.zeros((), dtype).dtype

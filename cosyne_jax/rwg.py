@@ -26,7 +26,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from cosyne_jax import networks, neuron_nets
+from cosyne_jax import networks, neuron_nets, operators
 from physics import checks
 
 Array = jax.Array
@@ -126,12 +126,6 @@ def with_tail(free: Array, num_weights: int) -> Array:
     return jnp.concatenate([free, jnp.ones((*free.shape[:-1], pad), free.dtype)], axis=-1)
 
 
-def guesses(key: Array, shape: tuple[int, ...], init_range: Array | float) -> Array:
-    """U[-init_range, init_range] in JAX's default float dtype."""
-    dtype = jnp.zeros(()).dtype
-    return jax.random.uniform(key, shape, dtype, -1.0, 1.0) * jnp.asarray(init_range, dtype)
-
-
 @dataclasses.dataclass(frozen=True)
 class Rwg:
     """Random weight guessing as an (init, ask, tell) strategy over a static config."""
@@ -166,7 +160,7 @@ class Rwg:
 
     def ask(self, key: Array, state: RwgState, hparams: RwgParams) -> tuple[Array, RwgState]:
         cfg = self.config
-        free = guesses(key, (cfg.batch, cfg.num_free), hparams.init_range)
+        free = operators.symmetric_uniform(key, (cfg.batch, cfg.num_free), hparams.init_range)
         return with_tail(free, cfg.num_weights), state
 
     def tell(

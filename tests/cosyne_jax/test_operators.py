@@ -82,3 +82,14 @@ def test_eq1_probabilities():
     assert p[3] == 0.0
     same = operators.eq1_probabilities(jnp.ones(3), jnp.ones(3, bool), 5)
     np.testing.assert_allclose(same, 1.0)
+
+
+def test_symmetric_uniform_fills_the_range_evenly_in_the_default_float():
+    x = np.asarray(operators.symmetric_uniform(jax.random.key(7), (200_000,), 6.0))
+    assert x.dtype == jnp.zeros(()).dtype
+    assert x.min() >= -6.0 and x.max() <= 6.0 and x.min() < -5.99 and x.max() > 5.99
+    # Ten equal bins hold 20,000 +- 5 sd (binomial sd about 134) draws each.
+    counts, _ = np.histogram(x, bins=10, range=(-6.0, 6.0))
+    assert np.all(np.abs(counts - 20_000) < 700)
+    same = operators.symmetric_uniform(jax.random.key(7), (200_000,), jnp.float32(6.0))
+    np.testing.assert_array_equal(x, same)
