@@ -208,7 +208,8 @@ def run(args) -> int:
         names = ", ".join(f"{c.row} {c.method}" for c in heavy)
         print(
             f"note: {names} take hundreds of thousands of evaluations per run (the paper's "
-            "means); on a 2-core machine expect tens of minutes for these cells",
+            "means); measured with 50 seeds on a 2-core machine: about 10 minutes for each RWG "
+            "cell, an hour or more for each CNE and SANE cell (docs/baselines.md)",
             flush=True,
         )
     saved = {i: _saved(report.cell_file(out, c), c, args) for i, c in enumerate(todo)}
