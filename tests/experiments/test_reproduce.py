@@ -85,3 +85,28 @@ def test_bad_input(tmp_path, capsys, extra, message):
     err = capsys.readouterr().err
     assert err.startswith("cosyne-jax reproduce: error:")
     assert re.search(message, err), err
+
+
+def test_run_parallel_returns_every_result_and_raises_the_first_error():
+    import threading
+
+    from experiments.commands.reproduce import run_parallel
+
+    seen, lock = [], threading.Lock()
+
+    def square(i):
+        with lock:
+            seen.append(i)
+        return i * i
+
+    assert run_parallel([3, 1, 2], square, 2) == {3: 9, 1: 1, 2: 4}
+
+    def fail_on_two(i):
+        if i == 2:
+            raise RuntimeError("cell 2 broke")
+        return i
+
+    seen.clear()
+    with pytest.raises(RuntimeError, match="cell 2 broke"):
+        run_parallel([2, 5, 6, 7], lambda i: (seen.append(i), fail_on_two(i))[1], 1)
+    assert seen == [2]  # one worker: nothing starts after the error
