@@ -218,11 +218,10 @@ class Cne:
     def init(self, key: Array, hparams: CneParams) -> CneState:
         cfg = self.config
         key_genes, key_units = jax.random.split(key)
-        dtype = jnp.zeros(()).dtype
-        scale = jnp.asarray(hparams.init_range, dtype)
-        genes = jax.random.uniform(key_genes, (cfg.num_networks, cfg.num_genes), dtype, -1.0, 1.0)
+        shape = (cfg.num_networks, cfg.num_genes)
+        genes = operators.symmetric_uniform(key_genes, shape, hparams.init_range)
         num_units = self._draw_units(key_units)
-        pop = self._pack(genes * scale, num_units)
+        pop = self._pack(genes, num_units)
         return CneState(
             population=pop,
             num_units=num_units,

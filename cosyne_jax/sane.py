@@ -38,7 +38,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from cosyne_jax import ga, neuron_nets
+from cosyne_jax import ga, neuron_nets, operators
 from physics import checks
 
 Array = jax.Array
@@ -215,10 +215,8 @@ class Sane:
     def init(self, key: Array, hparams: SaneParams) -> SaneState:
         cfg = self.config
         key_neurons, key_blueprints = jax.random.split(key)
-        dtype = jnp.zeros(()).dtype
-        scale = jnp.asarray(hparams.init_range, dtype)
         shape = (cfg.num_neurons, cfg.gene_length)
-        neurons = jax.random.uniform(key_neurons, shape, dtype, -1.0, 1.0) * scale
+        neurons = operators.symmetric_uniform(key_neurons, shape, hparams.init_range)
         blueprints = _distinct(
             key_blueprints, cfg.num_neurons, cfg.network_size, cfg.num_blueprints
         )
