@@ -12,7 +12,7 @@ PYTEST_WORKERS ?= 2
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev,plot,peers]'
+	$(BIN)/python -m pip install -q -e '.[dev,plot,peers,gymnax]'
 	@touch $(STAMP)
 
 venv: $(STAMP)

@@ -8,6 +8,11 @@ The action is the controller's logistic output y in [0, 1], mapped to a force by
 fails), the same step as ``physics.episode``'s, so an episode here scores what it scores:
 reward 1 for each decision after which the system is still in bounds. The paper's tasks are
 deterministic; the key is accepted for interface compatibility and unused.
+
+This class needs no gymnax and does not auto-reset: a failed episode stays failed. With the
+optional extra ``gymnax`` installed, ``physics.gymnax_env.PoleBalancingEnv`` is the same task as
+a subclass of gymnax's ``Environment`` (auto-reset, spaces, ``gymnax.make``), which is what
+gymnax wrappers and evosax's ``GymnaxProblem`` expect.
 """
 
 from __future__ import annotations
