@@ -3,7 +3,10 @@
 Modules: ``networks`` (controllers), ``operators`` (permutation, crossover, Cauchy mutation),
 ``cosyne`` (the strategy and its presets), ``solve`` (the seed-batched generation loop),
 ``evosax_adapter`` (evosax strategies in the same loop; needs the optional extra ``peers`` only
-when a strategy is built).
+when a strategy is built), ``evosax_cosyne`` (CoSyNE behind evosax's population-based interface,
+for evosax loops; imports evosax, so import it by name: ``from cosyne_jax.evosax_cosyne import
+CoSyNE``). The baselines of the paper's comparison: ``rwg``, ``cne``, ``esp``, ``sane``, ``ep``,
+``cmaes``.
 """
 
 from cosyne_jax import cosyne, evosax_adapter, networks, operators, solve
