@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import networks
-from physics import cartpole, checks, episode
+from physics import cartpole, checks, episode, gymnax_task
 from physics import fitness as fitness_lib
 from physics.tasks import Task
 
@@ -44,7 +44,8 @@ class SolveSpec:
     Attributes:
       strategy: an (init, ask, tell) strategy with ``num_weights`` and ``default_params()``.
       network: the network spec whose weights the strategy evolves.
-      task: ``physics.tasks.make(...)``.
+      task: ``physics.tasks.make(...)``, or ``physics.gymnax_task.make(...)`` for any gymnax
+        environment (fitness: the episode return; solved: a return >= its target).
       fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
       damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
       episode_chunk: control steps per scan chunk between live-lane checks.
@@ -52,7 +53,7 @@ class SolveSpec:
 
     strategy: Any
     network: Any
-    task: Task
+    task: Task | gymnax_task.GymnaxTask
     fitness: str = "standard"
     damping_variant: str = "state"
     episode_chunk: int = 64
@@ -61,12 +62,19 @@ class SolveSpec:
         checks.check_choice("fitness", self.fitness, FITNESSES)
         checks.check_choice("damping variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)
         checks.check_int("episode_chunk", self.episode_chunk, minimum=1)
+        if self.is_env and self.fitness != "standard":
+            raise ValueError(f"fitness on {self.task.name} is the episode return ('standard')")
         networks.check_matches_task(self.network, self.task)
         if self.strategy.num_weights != self.network.num_weights:
             raise ValueError(
                 f"strategy evolves {self.strategy.num_weights} weights, network has "
                 f"{self.network.num_weights}"
             )
+
+    @property
+    def is_env(self) -> bool:
+        """A gymnax environment rather than one of the paper's pole tasks."""
+        return isinstance(self.task, gymnax_task.GymnaxTask)
 
     @property
     def standard_config(self) -> episode.EpisodeConfig:
@@ -173,30 +181,65 @@ def _lane_params(params, members: int):
     return jax.tree.map(lambda x: jnp.repeat(x, members, axis=0), params)
 
 
-def _evaluate(spec: SolveSpec, params, pops, valid, done):
+def _count(pops, fit, hit, valid):
+    """Standard counting: valid rows up to and including the first solver, in ask order."""
+    seeds = jnp.arange(pops.shape[0])
+    first = jnp.argmax(hit, axis=1)
+    counted = jnp.cumsum(valid, axis=1)[seeds, first]
+    solved = jnp.any(hit, axis=1)
+    evals = jnp.where(solved, counted, jnp.sum(valid, axis=1))
+    return jnp.where(valid, fit, -jnp.inf), evals, solved, pops[seeds, first]
+
+
+def _evaluate_env(spec: SolveSpec, params, pops, carry0, valid, env_keys):
+    """A gymnax task: one episode per network, then the first to reach the target is verified.
+
+    Per seed, with the seed's own key, so its episodes do not depend on the seeds beside it. The
+    first network (in ask order) whose return reaches the target plays ``verify_episodes`` more
+    episodes from fresh starts; the run is solved only if their mean return reaches the target
+    too (the verification episodes are not counted as evaluations). Otherwise the generation
+    counts in full and the run goes on.
+    """
+    net, task = spec.network, spec.task
+    keys = jax.vmap(lambda k: jax.random.split(k))(env_keys)
+    run = lambda w, c, k, a: (
+        gymnax_task.run(net.apply, w, c, task, params, k, a, chunk=spec.episode_chunk).returns
+    )
+    returns = jax.vmap(run)(pops, carry0, keys[:, 0], valid)
+    hit = (returns >= task.target) & valid
+    fit, evals, solved, candidate = _count(pops, returns, hit, valid)
+    if task.verify_episodes == 0:
+        return fit, evals, solved, candidate
+    v = task.verify_episodes
+    trials = jnp.broadcast_to(candidate[:, None], (*candidate.shape[:1], v, candidate.shape[1]))
+    trial_carry = jnp.broadcast_to(carry0[:, :1], (carry0.shape[0], v, *carry0.shape[2:]))
+    active = jnp.broadcast_to(solved[:, None], (solved.shape[0], v))
+    verified = jnp.mean(jax.vmap(run)(trials, trial_carry, keys[:, 1], active), axis=1)
+    verified = solved & (verified >= task.target)
+    return fit, jnp.where(verified, evals, jnp.sum(valid, axis=1)), verified, candidate
+
+
+def _evaluate(spec: SolveSpec, params, pops, valid, done, env_keys=None):
     """Fitness (S, P), evaluations this generation (S,), solved (S,), solver weights (S, n)."""
     s, p, n = pops.shape
     net, task = spec.network, spec.task
+    carry0 = jnp.broadcast_to(net.init_carry(), (s, p, *net.init_carry().shape))
+    if spec.is_env:
+        return _evaluate_env(spec, params, pops, carry0, valid, env_keys)
     seed_params, params = params, _lane_params(params, p)
-    flat = pops.reshape(s * p, n)
-    carry0 = jnp.broadcast_to(net.init_carry(), (s * p, *net.init_carry().shape))
-    seeds = jnp.arange(s)
+    flat, carry0 = pops.reshape(s * p, n), carry0.reshape(s * p, *carry0.shape[2:])
     if spec.fitness == "standard":
         stats = episode.run(
             net.apply, flat, carry0, task, params, spec.standard_config, active=valid.reshape(-1)
         )
         fit = fitness_lib.standard(stats).reshape(s, p)
         hit = (stats.balanced >= task.solve_steps).reshape(s, p) & valid
-        first = jnp.argmax(hit, axis=1)
-        counted = jnp.cumsum(valid, axis=1)[seeds, first]  # valid rows up to the first solver
-        solved = jnp.any(hit, axis=1)
-        evals = jnp.where(solved, counted, jnp.sum(valid, axis=1))
-        return jnp.where(valid, fit, -jnp.inf), evals, solved, pops[seeds, first]
+        return _count(pops, fit, hit, valid)
     stats = episode.run(
         net.apply, flat, carry0, task, params, spec.damping_config, active=valid.reshape(-1)
     )
     fit = jnp.where(valid, fitness_lib.damping(stats, spec.damping_variant).reshape(s, p), -jnp.inf)
-    champions = pops[seeds, jnp.argmax(fit, axis=1)]
+    champions = pops[jnp.arange(s), jnp.argmax(fit, axis=1)]
     test = episode.run(
         net.apply, champions, carry0[:s], task, seed_params, spec.standard_config, active=~done
     )
@@ -210,7 +253,10 @@ def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry
     next_keys, key_ask, key_tell = keys[:, 0], keys[:, 1], keys[:, 2]
     pops, asked = jax.vmap(strategy.ask)(key_ask, c.states, hparams)
     valid = asked.evaluate & ~c.done[:, None]
-    fit, evals, solved_now, solver = _evaluate(spec, params, pops, valid, c.done)
+    # Environment starts get a stream of their own, folded from the seed's key (the pole tasks'
+    # streams, and so their numbers, stay as they were).
+    env_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(c.keys) if spec.is_env else None
+    fit, evals, solved_now, solver = _evaluate(spec, params, pops, valid, c.done, env_keys)
     told = jax.vmap(strategy.tell)(key_tell, asked, pops, fit, hparams)
     live = ~c.done
 
@@ -331,8 +377,9 @@ def prepare(
         strategy.check_params(hparams)
     hparams = _per_seed(hparams, keys.shape[0], default)
     params = spec.task.default_params() if params is None else params
-    cartpole.check_params(params, num_poles=spec.task.num_poles)
-    params = per_seed_params(params, keys.shape[0])
+    if not spec.is_env:
+        cartpole.check_params(params, num_poles=spec.task.num_poles)
+        params = per_seed_params(params, keys.shape[0])
     if active is None:
         active = jnp.ones(keys.shape, bool)
     active = jnp.asarray(active, bool)
