@@ -60,9 +60,8 @@ def describe_task(task: tasks.Task, params=None) -> dict[str, Any]:
     }
 
 
-def to_dict(
-    network, weights, task: tasks.Task, extra: dict | None = None, params=None
-) -> dict[str, Any]:
+def describe_network(network, weights) -> dict[str, Any]:
+    """The file's ``network`` block: kind, sizes, equations, matrices and the flat genome."""
     if hasattr(network, "compact"):  # a masked ESP-lineage network: store its active units
         network, weights = network.compact(weights)
     w = np.asarray(weights, np.float64)
@@ -80,6 +79,13 @@ def to_dict(
         net.update(num_hidden=network.num_hidden, output_bias=network.output_bias)
     if network.kind == "fully_recurrent":
         net.update(num_units=network.num_units, relax=network.relax)
+    return net
+
+
+def to_dict(
+    network, weights, task: tasks.Task, extra: dict | None = None, params=None
+) -> dict[str, Any]:
+    net = describe_network(network, weights)
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -97,6 +103,20 @@ def to_dict(
 
 def save(path, network, weights, task, extra=None, params=None) -> None:
     write_json_atomic(path, to_dict(network, weights, task, extra, params))
+
+
+def save_env(path, network, weights, task_description: dict, extra: dict) -> None:
+    """A controller for a gymnax environment: ``task`` is ``GymnaxTask.describe()``."""
+    write_json_atomic(
+        path,
+        {
+            "format": FORMAT,
+            "version": VERSION,
+            "task": task_description,
+            "network": describe_network(network, weights),
+            "provenance": extra,
+        },
+    )
 
 
 def _get(data, dotted: str, path):
@@ -141,6 +161,12 @@ def _read(path) -> dict:
     if data.get("version") != VERSION:
         raise ValueError(
             f"{path}: unsupported 'version' {data.get('version')!r}; expected {VERSION}"
+        )
+    task = data.get("task")
+    if isinstance(task, dict) and "env" in task:
+        raise ValueError(
+            f"{path}: a controller for {task['env']}; replay and animate run the pole tasks only "
+            "(the file's network block and task.action say how to run it yourself)"
         )
     return data
 

@@ -96,15 +96,10 @@ def precompile(cell: cells.Cell, seeds: int, seed: int, max_evals: int) -> float
     return execute(_prepare(cell, seeds, seed, max_evals)[0], compile_only=True).compile_s
 
 
-def run_cell(
-    cell: cells.Cell,
-    seeds: int,
-    seed: int,
-    max_evals: int,
-    progress_every: int = 20,
-    log: Callable[[str], None] = print,
-):
-    """Run one cell over ``seeds`` seeds; returns (results dict, SolveResult, net, task)."""
+def progress_reporter(seeds: int, log: Callable[[str], None]):
+    """(curve, report): ``report(carry, elapsed)`` logs a progress line and appends to ``curve``
+    the generation, every run's evaluations and best fitness so far (the results' ``progress``).
+    """
     curve = dict(generation=[], evaluations=[], best_fitness=[])
 
     def report(carry, elapsed):
@@ -118,6 +113,19 @@ def run_cell(
             f"{seeds} solved, {int(done.sum())} finished, {elapsed:6.1f} s"
         )
 
+    return curve, report
+
+
+def run_cell(
+    cell: cells.Cell,
+    seeds: int,
+    seed: int,
+    max_evals: int,
+    progress_every: int = 20,
+    log: Callable[[str], None] = print,
+):
+    """Run one cell over ``seeds`` seeds; returns (results dict, SolveResult, net, task)."""
+    curve, report = progress_reporter(seeds, log)
     prepared, (strategy, net, task, hp, params) = _prepare(cell, seeds, seed, max_evals)
     run = execute(prepared, chunk_generations=progress_every, on_chunk=report)
     res = jax.device_get(solve.result(run.carry))

@@ -80,6 +80,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--burst-scale", type=float)
     p.add_argument("--stagnation-gens", type=int, help="default: 10 (restart), 20 (burst)")
     p.add_argument("--progress-every", type=int, default=20, help="generations per progress line")
+    g = p.add_argument_group("any gymnax environment (instead of --task; needs the extra 'gymnax')")
+    g.add_argument("--env", help="gymnax:<EnvName>, e.g. gymnax:CartPole-v1 or gymnax:Acrobot-v1")
+    g.add_argument(
+        "--net",
+        choices=("single", "feed-forward", "recurrent"),
+        default="feed-forward",
+        help="one logistic unit, one hidden layer, or fully recurrent units (default feed-forward)",
+    )
+    g.add_argument("--hidden", type=int, help="hidden (or recurrent) units (default 5)")
+    g.add_argument("--target", type=float, help="the return that solves (default: the env's)")
+    g.add_argument("--episode-steps", type=int, help="default: the env's max_steps_in_episode")
+    g.add_argument(
+        "--verify-episodes",
+        type=int,
+        default=100,
+        help="fresh episodes a candidate solver must average the target over (0: none)",
+    )
 
 
 def parse_assignment(text: str) -> tuple[str, float]:
@@ -152,6 +169,10 @@ def default_budget(args) -> int:
 
 
 def check(args) -> None:
+    if getattr(args, "env", None) is not None:
+        from experiments import env_solve
+
+        return env_solve.check(args)
     if args.max_evals is None:
         args.max_evals = default_budget(args)
     check_run_arguments(args)
@@ -164,6 +185,10 @@ def check(args) -> None:
 
 
 def run(args) -> int:
+    if getattr(args, "env", None) is not None:
+        from experiments import env_solve
+
+        return env_solve.run(args)
     cell = cell_from_args(args)
     strategy, net, task = cells.build(cell)
     size = strategy.population_size

@@ -1,0 +1,237 @@
+"""``cosyne-jax solve --env gymnax:<EnvName>``: CoSyNE (or an evosax strategy) on any gymnax task.
+
+The paper's method beyond its four tasks (``physics.gymnax_task``): the same solve loop,
+counting, progress lines, results JSON and ``--save-best`` as the pole tasks, with the episode
+return as fitness and the environment's usual solved return as the target. The network is one
+of the paper's kinds with one logistic output (``--net``, ``--hidden``); the bias is an input.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from cosyne_jax import cosyne, evosax_adapter, networks, solve
+from experiments import controller, methods, results
+from experiments.commands.solve import FLAG_SETTINGS, check_run_arguments, parse_assignment
+from experiments.execute import execute
+from experiments.io import versions, write_json_atomic
+from physics import checks, gymnax_task
+
+PREFIX = "gymnax:"
+NETS = ("single", "feed-forward", "recurrent")
+DEFAULT_BUDGET = 100_000
+DEFAULT_SUBPOP = 20
+COUNTING = (
+    "every episode counts; a run stops at the first solver in evaluation order within its "
+    "generation; a candidate solver's verification episodes are not counted"
+)
+
+
+def env_id(args) -> str:
+    if not args.env.startswith(PREFIX) or len(args.env) == len(PREFIX):
+        raise ValueError(
+            f"--env must be gymnax:<EnvName>, e.g. gymnax:CartPole-v1; got {args.env!r}"
+        )
+    return args.env[len(PREFIX) :]
+
+
+def build_task(args) -> gymnax_task.GymnaxTask:
+    name = env_id(args)
+    try:
+        return gymnax_task.make(
+            name,
+            target=args.target,
+            max_steps=args.episode_steps,
+            verify_episodes=args.verify_episodes,
+        )
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"--env {args.env}: {err}") from None
+
+
+def build_network(args, task):
+    checks.check_choice("--net", args.net, NETS)
+    inputs = task.obs_size
+    if args.net == "single":
+        if args.hidden is not None:
+            raise ValueError("--hidden does not apply to --net single (one logistic unit)")
+        return networks.SingleLayer(inputs)
+    hidden = checks.check_int("--hidden", 5 if args.hidden is None else args.hidden, maximum=1_000)
+    if args.net == "feed-forward":
+        return networks.FeedForward(inputs, hidden)
+    return networks.FullyRecurrent(inputs, hidden)
+
+
+def _refuse_pole_flags(args) -> None:
+    if methods.is_baseline(args.method):
+        raise ValueError(
+            f"--method {args.method}: the baselines evolve the paper's pole networks; with --env "
+            "use cosyne or evosax:<Strategy>"
+        )
+    if args.fitness != "standard":
+        raise ValueError("--fitness: with --env the fitness is the episode return")
+    if args.network is not None:
+        raise ValueError("--network is the pole tasks' network reading; with --env use --net")
+    if args.option:
+        raise ValueError("--option is for the baseline methods")
+
+
+def build(args):
+    """(strategy, network, task, hyperparameters) of the flags, all checked."""
+    _refuse_pole_flags(args)
+    task = build_task(args)
+    net = build_network(args, task)
+    values = {k: getattr(args, k) for k in FLAG_SETTINGS if getattr(args, k, None) is not None}
+    for text in args.set:
+        name, value = parse_assignment(text)
+        values[name] = value
+    if args.method == "cosyne":
+        if args.population_size is not None:
+            raise ValueError(
+                "--population-size is for evosax strategies; CoSyNE takes --subpop-size"
+            )
+        switches, preset_hp = cosyne.preset(args.preset)
+        for name in ("loop", "stagnation", "permutation"):
+            if getattr(args, name) is not None:
+                switches[name] = getattr(args, name)
+        m = DEFAULT_SUBPOP if args.subpop_size is None else args.subpop_size
+        checks.check_int("--subpop-size", m, minimum=4, maximum=100_000)
+        strategy = cosyne.make(net, m, **switches)
+        hp = strategy.default_params().replace(**_integral(preset_hp | values))
+        return strategy, net, task, hp
+    if args.method.startswith("evosax:"):
+        if args.subpop_size is not None or args.preset != "default":
+            raise ValueError(
+                "--subpop-size and --preset are CoSyNE's; evosax takes --population-size"
+            )
+        strategy = evosax_adapter.make(net, args.method.split(":", 1)[1], args.population_size)
+        init_range = values.pop("init_range", 0.0)
+        return strategy, net, task, strategy.default_params(init_range=init_range, **values)
+    raise ValueError(
+        f"--method must be cosyne or evosax:<Strategy> with --env, got {args.method!r}"
+    )
+
+
+def _integral(values: dict) -> dict:
+    if "stagnation_gens" in values:
+        if values["stagnation_gens"] != int(values["stagnation_gens"]):
+            raise ValueError(
+                f"stagnation_gens must be a whole number, got {values['stagnation_gens']}"
+            )
+        values["stagnation_gens"] = int(values["stagnation_gens"])
+    return values
+
+
+def check(args) -> None:
+    if args.max_evals is None:
+        args.max_evals = DEFAULT_BUDGET
+    check_run_arguments(args)
+    checks.check_int("--progress-every", args.progress_every, minimum=1)
+    with jax.numpy_rank_promotion("allow"):  # evosax's own code promotes ranks
+        build(args)
+
+
+def describe_config(args, strategy, net, task, hp) -> dict:
+    if hasattr(strategy, "config"):
+        strat = dataclasses.asdict(strategy.config)
+    else:
+        strat = dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
+    return dict(
+        method=args.method,
+        strategy=strat,
+        hparams=results.hparam_leaves(hp),
+        settings=dict(preset=args.preset, set=list(args.set)),
+        network=dict(kind=net.kind, num_weights=net.num_weights, net=args.net),
+        task=task.describe(),
+        seed=args.seed,
+        seeds=args.seeds,
+        max_evaluations=args.max_evals,
+        precision=results.precision(),
+        evaluation_counting=COUNTING,
+    )
+
+
+def run(args) -> int:
+    with jax.numpy_rank_promotion("allow"):
+        return _run(args)
+
+
+def _run(args) -> int:
+    strategy, net, task, hp = build(args)
+    print(
+        f"{args.method} on {task.name} (target return {task.target:g}, {task.max_steps} steps, "
+        f"verified over {task.verify_episodes} episodes): {net.kind} network, "
+        f"{net.num_weights} weights, {strategy.population_size} networks/generation, "
+        f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
+        flush=True,
+    )
+    spec = solve.SolveSpec(strategy, net, task)
+    prepared = solve.prepare(
+        solve.seed_keys(args.seed, args.seeds), spec, max_evaluations=args.max_evals, hparams=hp
+    )
+    curve, report = results.progress_reporter(args.seeds, lambda line: print(line, flush=True))
+    done = execute(prepared, chunk_generations=args.progress_every, on_chunk=report)
+    res = jax.device_get(solve.result(done.carry))
+    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
+    best = np.asarray(res.best_fitness, np.float64)
+    out = dict(
+        task=task.name,
+        fitness="return",
+        method=args.method,
+        config=describe_config(args, strategy, net, task, hp),
+        evaluations=evals.tolist(),
+        solved=solved.tolist(),
+        generations=np.asarray(res.generations).tolist(),
+        resets=np.asarray(res.resets).tolist(),
+        best_fitness=[float(v) if np.isfinite(v) else None for v in best],
+        **results.summarize(evals, solved),
+        wall_s=done.wall_s,
+        compile_s=done.compile_s,
+        progress=curve,
+        versions=versions(),
+    )
+    print_table(task.name, out)
+    if args.json:
+        write_json_atomic(args.json, out)
+        print(f"wrote {args.json}")
+    if args.save_best:
+        save_best(args, net, task, res)
+    return 0
+
+
+def print_table(name: str, s: dict) -> None:
+    head = ["env", "mean", "median", "sd", "max", "solved", "ERT"]
+    ert = "-" if s["ert"] is None else f"{s['ert']:,.0f}"
+    row = [
+        name,
+        f"{s['mean_evaluations']:,.0f}",
+        f"{s['median_evaluations']:,.0f}",
+        f"{s['sd_evaluations']:,.0f}",
+        f"{s['max_evaluations']:,}",
+        f"{s['solved_count']}/{s['runs']}",
+        ert,
+    ]
+    widths = [max(len(a), len(b)) for a, b in zip(head, row, strict=True)]
+    print("  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True)))
+    print("  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)))
+
+
+def save_best(args, net, task, res) -> None:
+    """The verified solver of the run that solved fastest (run 0's best network if none did)."""
+    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
+    if not solved.any():
+        print("no run solved the task; --save-best writes run 0's best network")
+    i = int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max))) if solved.any() else 0
+    provenance = dict(
+        seed=args.seed,
+        run=i,
+        evaluations=int(evals[i]),
+        solved=bool(solved[i]),
+        method=args.method,
+        fitness="return",
+        precision=results.precision(),
+    )
+    controller.save_env(args.save_best, net, res.best_weights[i], task.describe(), provenance)
+    print(f"wrote {args.save_best} (run {i}, {int(evals[i])} evaluations)")
