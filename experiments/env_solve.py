@@ -8,14 +8,16 @@ of the paper's kinds with one logistic output (``--net``, ``--hidden``); the bia
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
-import numpy as np
 
 from cosyne_jax import cosyne, evosax_adapter, networks, solve
 from experiments import controller, methods, results
-from experiments.commands.solve import FLAG_SETTINGS, check_run_arguments, parse_assignment
+from experiments.commands.solve import (
+    FLAG_SETTINGS,
+    best_provenance,
+    check_run_arguments,
+    parse_assignment,
+)
 from experiments.execute import execute
 from experiments.io import versions, write_json_atomic
 from physics import checks, gymnax_task
@@ -134,13 +136,9 @@ def check(args) -> None:
 
 
 def describe_config(args, strategy, net, task, hp) -> dict:
-    if hasattr(strategy, "config"):
-        strat = dataclasses.asdict(strategy.config)
-    else:
-        strat = dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
     return dict(
         method=args.method,
-        strategy=strat,
+        strategy=results.describe_strategy(strategy),
         hparams=results.hparam_leaves(hp),
         settings=dict(preset=args.preset, set=list(args.set)),
         network=dict(kind=net.kind, num_weights=net.num_weights, net=args.net),
@@ -174,19 +172,12 @@ def _run(args) -> int:
     curve, report = results.progress_reporter(args.seeds, lambda line: print(line, flush=True))
     done = execute(prepared, chunk_generations=args.progress_every, on_chunk=report)
     res = jax.device_get(solve.result(done.carry))
-    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
-    best = np.asarray(res.best_fitness, np.float64)
     out = dict(
         task=task.name,
         fitness="return",
         method=args.method,
         config=describe_config(args, strategy, net, task, hp),
-        evaluations=evals.tolist(),
-        solved=solved.tolist(),
-        generations=np.asarray(res.generations).tolist(),
-        resets=np.asarray(res.resets).tolist(),
-        best_fitness=[float(v) if np.isfinite(v) else None for v in best],
-        **results.summarize(evals, solved),
+        **results.per_seed(res),
         wall_s=done.wall_s,
         compile_s=done.compile_s,
         progress=curve,
@@ -220,18 +211,7 @@ def print_table(name: str, s: dict) -> None:
 
 def save_best(args, net, task, res) -> None:
     """The verified solver of the run that solved fastest (run 0's best network if none did)."""
-    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
-    if not solved.any():
-        print("no run solved the task; --save-best writes run 0's best network")
-    i = int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max))) if solved.any() else 0
-    provenance = dict(
-        seed=args.seed,
-        run=i,
-        evaluations=int(evals[i]),
-        solved=bool(solved[i]),
-        method=args.method,
-        fitness="return",
-        precision=results.precision(),
-    )
+    i, provenance = best_provenance(args, res)
+    provenance.update(method=args.method, fitness="return", precision=results.precision())
     controller.save_env(args.save_best, net, res.best_weights[i], task.describe(), provenance)
-    print(f"wrote {args.save_best} (run {i}, {int(evals[i])} evaluations)")
+    print(f"wrote {args.save_best} (run {i}, {provenance['evaluations']} evaluations)")

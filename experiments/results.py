@@ -59,17 +59,43 @@ def hparam_leaves(hp) -> dict:
     return out
 
 
+def describe_strategy(strategy) -> dict:
+    """A strategy's static configuration (an evosax one: its algorithm and population size)."""
+    if hasattr(strategy, "config"):
+        return dataclasses.asdict(strategy.config)
+    return dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
+
+
+def per_seed(res) -> dict:
+    """A SolveResult's per-seed lists and their statistics, as the results JSON holds them."""
+    evals = np.asarray(res.evaluations)
+    solved = np.asarray(res.solved)
+    best = np.asarray(res.best_fitness, np.float64)
+    return dict(
+        evaluations=evals.tolist(),
+        solved=solved.tolist(),
+        generations=np.asarray(res.generations).tolist(),
+        resets=np.asarray(res.resets).tolist(),
+        # JSON has no NaN or infinity: a run that never had a finite fitness records null.
+        best_fitness=[float(v) if np.isfinite(v) else None for v in best],
+        **summarize(evals, solved),
+    )
+
+
+def fastest_run(res) -> int:
+    """The run that solved in the fewest evaluations (the first of ties), or 0 if none solved."""
+    evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
+    if not solved.any():
+        return 0
+    return int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max)))
+
+
 def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_evals, params):
     """The results JSON's ``config``: everything needed to rerun the cell."""
-    hp_leaves = hparam_leaves(hp)
-    if hasattr(strategy, "config"):
-        strat = dataclasses.asdict(strategy.config)
-    else:
-        strat = dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
     return dict(
         method=cell.method,
-        strategy=strat,
-        hparams=hp_leaves,
+        strategy=describe_strategy(strategy),
+        hparams=hparam_leaves(hp),
         settings=dict(preset=cell.preset, static=cell.static, traced=cell.traced),
         network=dict(kind=net.kind, reading=cell.setting("network"), num_weights=net.num_weights),
         task=controller.describe_task(task, params),
@@ -138,22 +164,13 @@ def run_cell(
 def cell_results(cell: cells.Cell, inputs, res, seed, seeds, max_evals, run: Run) -> dict:
     """The results JSON of one cell (see the module docstring)."""
     strategy, net, task, hp, params = inputs
-    evals = np.asarray(res.evaluations)
-    solved = np.asarray(res.solved)
-    best = np.asarray(res.best_fitness, np.float64)
     return dict(
         task=task.name,
         fitness=cell.fitness,
         row=cell.row,
         method=cell.method,
         config=describe_config(cell, strategy, net, task, hp, seed, seeds, max_evals, params),
-        evaluations=evals.tolist(),
-        solved=solved.tolist(),
-        generations=np.asarray(res.generations).tolist(),
-        resets=np.asarray(res.resets).tolist(),
-        # JSON has no NaN or infinity: a run that never had a finite fitness records null.
-        best_fitness=[float(v) if np.isfinite(v) else None for v in best],
-        **summarize(evals, solved),
+        **per_seed(res),
         paper_mean_evaluations=paper.mean(cell.method, task.name, cell.fitness),
         wall_s=run.wall_s,
         compile_s=run.compile_s,

@@ -220,17 +220,19 @@ def run(args) -> int:
     return 0
 
 
-def save_best(args, cell, net, task, res) -> None:
-    """The solver of the run that solved in the fewest evaluations (run 0's best if none did)."""
+def best_provenance(args, res) -> tuple[int, dict]:
+    """The run ``--save-best`` saves (``results.fastest_run``) and the provenance it shares."""
     evals, solved = np.asarray(res.evaluations), np.asarray(res.solved)
     if not solved.any():
         print("no run solved the task; --save-best writes run 0's best network")
-    i = int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max))) if solved.any() else 0
-    provenance = dict(
-        seed=args.seed,
-        run=i,
-        evaluations=int(evals[i]),
-        solved=bool(solved[i]),
+    i = results.fastest_run(res)
+    return i, dict(seed=args.seed, run=i, evaluations=int(evals[i]), solved=bool(solved[i]))
+
+
+def save_best(args, cell, net, task, res) -> None:
+    """The solver of the run that solved in the fewest evaluations (run 0's best if none did)."""
+    i, provenance = best_provenance(args, res)
+    provenance.update(
         method=cell.method,
         fitness=cell.fitness,
         damping_variant=cell.damping_variant if cell.fitness == "damping" else None,
@@ -244,7 +246,7 @@ def save_best(args, cell, net, task, res) -> None:
         extra=provenance,
         params=cells.physics_params(task, cell.traced),
     )
-    print(f"wrote {args.save_best} (run {i}, {int(evals[i])} evaluations)")
+    print(f"wrote {args.save_best} (run {i}, {provenance['evaluations']} evaluations)")
 
 
 def print_table(task: str, fitness: str, s: dict) -> None:
