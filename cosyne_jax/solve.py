@@ -12,9 +12,7 @@ The pieces, for callers that compile ahead or checkpoint (``experiments``): a st
 ``run_jit(spec, carry, hparams, params, budget, generation_limit)`` and ``result(carry)``.
 
 Evaluation counting (Section 5.3; docs/conventions.md): every episode counts, and a run stops at
-the first solver in evaluation order within its generation. With the damping fitness (Table 4), each
-generation's best network is then tested with the standard 100,000-step episode; that test is not
-counted as an evaluation (as in NEAT's code; the paper does not say).
+the first solver in evaluation order within its generation (``cosyne_jax.evaluation``).
 """
 
 from __future__ import annotations
@@ -27,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cosyne_jax import networks
+from cosyne_jax import evaluation, networks
 from physics import cartpole, checks, episode, gymnax_task
 from physics import fitness as fitness_lib
 from physics.tasks import Task
@@ -174,79 +172,6 @@ def per_seed_params(params, num_seeds: int):
     return cartpole.broadcast(params, num_seeds) if per_seed else params
 
 
-def _lane_params(params, members: int):
-    """Per-seed physics (S, ...) -> per-lane (S * P, ...); shared physics is left alone."""
-    if not cartpole.is_batched(params):
-        return params
-    return jax.tree.map(lambda x: jnp.repeat(x, members, axis=0), params)
-
-
-def _count(pops, fit, hit, valid):
-    """Standard counting: valid rows up to and including the first solver, in ask order."""
-    seeds = jnp.arange(pops.shape[0])
-    first = jnp.argmax(hit, axis=1)
-    counted = jnp.cumsum(valid, axis=1)[seeds, first]
-    solved = jnp.any(hit, axis=1)
-    evals = jnp.where(solved, counted, jnp.sum(valid, axis=1))
-    return jnp.where(valid, fit, -jnp.inf), evals, solved, pops[seeds, first]
-
-
-def _evaluate_env(spec: SolveSpec, params, pops, carry0, valid, env_keys):
-    """A gymnax task: one episode per network, then the first to reach the target is verified.
-
-    Per seed, with the seed's own key, so its episodes do not depend on the seeds beside it. The
-    first network (in ask order) whose return reaches the target plays ``verify_episodes`` more
-    episodes from fresh starts; the run is solved only if their mean return reaches the target
-    too (the verification episodes are not counted as evaluations). Otherwise the generation
-    counts in full and the run goes on.
-    """
-    net, task = spec.network, spec.task
-    keys = jax.vmap(lambda k: jax.random.split(k))(env_keys)
-    run = lambda w, c, k, a: (
-        gymnax_task.run(net.apply, w, c, task, params, k, a, chunk=spec.episode_chunk).returns
-    )
-    returns = jax.vmap(run)(pops, carry0, keys[:, 0], valid)
-    hit = (returns >= task.target) & valid
-    fit, evals, solved, candidate = _count(pops, returns, hit, valid)
-    if task.verify_episodes == 0:
-        return fit, evals, solved, candidate
-    v = task.verify_episodes
-    trials = jnp.broadcast_to(candidate[:, None], (*candidate.shape[:1], v, candidate.shape[1]))
-    trial_carry = jnp.broadcast_to(carry0[:, :1], (carry0.shape[0], v, *carry0.shape[2:]))
-    active = jnp.broadcast_to(solved[:, None], (solved.shape[0], v))
-    verified = jnp.mean(jax.vmap(run)(trials, trial_carry, keys[:, 1], active), axis=1)
-    verified = solved & (verified >= task.target)
-    return fit, jnp.where(verified, evals, jnp.sum(valid, axis=1)), verified, candidate
-
-
-def _evaluate(spec: SolveSpec, params, pops, valid, done, env_keys=None):
-    """Fitness (S, P), evaluations this generation (S,), solved (S,), solver weights (S, n)."""
-    s, p, n = pops.shape
-    net, task = spec.network, spec.task
-    carry0 = jnp.broadcast_to(net.init_carry(), (s, p, *net.init_carry().shape))
-    if spec.is_env:
-        return _evaluate_env(spec, params, pops, carry0, valid, env_keys)
-    seed_params, params = params, _lane_params(params, p)
-    flat, carry0 = pops.reshape(s * p, n), carry0.reshape(s * p, *carry0.shape[2:])
-    if spec.fitness == "standard":
-        stats = episode.run(
-            net.apply, flat, carry0, task, params, spec.standard_config, active=valid.reshape(-1)
-        )
-        fit = fitness_lib.standard(stats).reshape(s, p)
-        hit = (stats.balanced >= task.solve_steps).reshape(s, p) & valid
-        return _count(pops, fit, hit, valid)
-    stats = episode.run(
-        net.apply, flat, carry0, task, params, spec.damping_config, active=valid.reshape(-1)
-    )
-    fit = jnp.where(valid, fitness_lib.damping(stats, spec.damping_variant).reshape(s, p), -jnp.inf)
-    champions = pops[jnp.arange(s), jnp.argmax(fit, axis=1)]
-    test = episode.run(
-        net.apply, champions, carry0[:s], task, seed_params, spec.standard_config, active=~done
-    )
-    solved = (test.balanced >= task.solve_steps) & ~done
-    return fit, jnp.sum(valid, axis=1), solved, champions
-
-
 def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry) -> SolveCarry:
     strategy = spec.strategy
     keys = jax.vmap(lambda k: jax.random.split(k, 3))(c.keys)
@@ -256,7 +181,9 @@ def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry
     # Environment starts get a stream of their own, folded from the seed's key (the pole tasks'
     # streams, and so their numbers, stay as they were).
     env_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(c.keys) if spec.is_env else None
-    fit, evals, solved_now, solver = _evaluate(spec, params, pops, valid, c.done, env_keys)
+    fit, evals, solved_now, solver = evaluation.evaluate(
+        spec, params, pops, valid, c.done, env_keys
+    )
     told = jax.vmap(strategy.tell)(key_tell, asked, pops, fit, hparams)
     live = ~c.done
 
