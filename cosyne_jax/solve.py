@@ -47,6 +47,9 @@ class SolveSpec:
       fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
       damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
       episode_chunk: control steps per scan chunk between live-lane checks.
+      verify: check each candidate solver before the run counts as solved: on a pole task, it
+        must balance 100,000 steps again alone in float64 (``cosyne_jax.evaluation``); on a
+        gymnax task, average the target over the task's ``verify_episodes`` fresh episodes.
     """
 
     strategy: Any
@@ -55,11 +58,14 @@ class SolveSpec:
     fitness: str = "standard"
     damping_variant: str = "state"
     episode_chunk: int = 64
+    verify: bool = True
 
     def __post_init__(self):
         checks.check_choice("fitness", self.fitness, FITNESSES)
         checks.check_choice("damping variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)
         checks.check_int("episode_chunk", self.episode_chunk, minimum=1)
+        if not isinstance(self.verify, bool):
+            raise TypeError(f"verify must be True or False, got {self.verify!r}")
         if self.is_env and self.fitness != "standard":
             raise ValueError(f"fitness on {self.task.name} is the episode return ('standard')")
         networks.check_matches_task(self.network, self.task)
@@ -94,6 +100,7 @@ class SolveResult:
       best_weights: (S, n) the solver, or the best network seen if unsolved.
       best_fitness: best fitness seen (the run's own fitness measure).
       resets: population resets (restarts or bursts) the strategy made, where it reports them.
+      rejected: candidate solvers that failed the solver check (``SolveSpec.verify``).
     """
 
     evaluations: Array
@@ -102,6 +109,7 @@ class SolveResult:
     best_weights: Array
     best_fitness: Array
     resets: Array
+    rejected: Array
 
 
 jax.tree_util.register_dataclass(
@@ -120,6 +128,7 @@ class SolveCarry:
     solved: Array
     done: Array
     solver_weights: Array
+    rejected: Array
     loop_count: Array
 
 
@@ -181,7 +190,7 @@ def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry
     # Environment starts get a stream of their own, folded from the seed's key (the pole tasks'
     # streams, and so their numbers, stay as they were).
     env_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(c.keys) if spec.is_env else None
-    fit, evals, solved_now, solver = evaluation.evaluate(
+    fit, evals, solved_now, solver, rejected = evaluation.evaluate(
         spec, params, pops, valid, c.done, env_keys
     )
     told = jax.vmap(strategy.tell)(key_tell, asked, pops, fit, hparams)
@@ -202,6 +211,7 @@ def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry
         solved=solved,
         done=c.done | solved | (evaluations >= max_evaluations),
         solver_weights=jnp.where(solved_now[:, None], solver, c.solver_weights),
+        rejected=c.rejected + jnp.where(live, rejected, 0),
         loop_count=c.loop_count + 1,
     )
 
@@ -219,6 +229,7 @@ def _init(spec: SolveSpec, keys, hparams, active) -> SolveCarry:
         solved=jnp.zeros((s,), bool),
         done=~active,
         solver_weights=jnp.zeros((s, n), jnp.zeros(()).dtype),
+        rejected=jnp.zeros((s,), jnp.int32),
         loop_count=jnp.array(0, jnp.int32),
     )
 
@@ -249,6 +260,7 @@ def result(carry: SolveCarry) -> SolveResult:
         best_weights=jnp.where(carry.solved[:, None], carry.solver_weights, best),
         best_fitness=best_fit,
         resets=resets,
+        rejected=carry.rejected,
     )
 
 
@@ -351,6 +363,7 @@ def solve(
     progress: Callable[[SolveCarry], None] | None = None,
     episode_chunk: int = 64,
     active=None,
+    verify: bool = True,
 ) -> SolveResult:
     """Run a strategy on a pole-balancing task until each seed solves it or spends its budget.
 
@@ -368,8 +381,9 @@ def solve(
       progress: called with the carry after each chunk.
       episode_chunk: control steps per scan chunk between live-lane checks.
       active: bool (S,); False marks padding seeds that do not run.
+      verify: check each candidate solver alone in float64 first (``SolveSpec.verify``).
     """
-    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk)
+    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk, verify)
     run = prepare(
         keys, spec, max_evaluations=max_evaluations, hparams=hparams, params=params, active=active
     )

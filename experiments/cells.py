@@ -73,8 +73,11 @@ class Cell:
     traced: dict = dataclasses.field(default_factory=dict)
     damping_variant: str = "state"
     preset: str = "default"  # cosyne.PRESETS: default, paper, g07, algorithm2
+    verify: bool = True  # the float64 solver check (cosyne_jax.evaluation)
 
     def __post_init__(self):
+        if not isinstance(self.verify, bool):
+            raise TypeError(f"verify must be True or False, got {self.verify!r}")
         checks.check_choice("task", self.task, tasks.TASKS)
         checks.check_choice("fitness", self.fitness, fitness_lib.FITNESSES)
         checks.check_choice("damping_variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)

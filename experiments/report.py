@@ -57,6 +57,8 @@ def matches(saved: dict, cell: cells.Cell, seeds: int, seed: int, budget: int, d
         and cfg.get("settings", {}).get("preset") == cell.preset
         # Files from before precision was recorded were float32 runs.
         and cfg.get("precision", "float32") == dtype
+        # Files from before the solver check were made without it.
+        and (cfg.get("solver_check", "off") != "off") == cell.verify
     )
 
 

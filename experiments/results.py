@@ -2,7 +2,8 @@
 
 The results JSON of a cell: ``task``, ``fitness``, ``row``, ``method``, ``config`` (everything
 needed to rerun it, precision included), per-seed ``evaluations``, ``solved``, ``generations``,
-``resets`` and ``best_fitness``, the statistics of ``summarize`` (mean, median, sd, success rate,
+``resets``, ``rejected`` (candidate solvers that failed the float64 solver check) and
+``best_fitness``, the statistics of ``summarize`` (mean, median, sd, success rate,
 ERT), the paper's mean where it has one, ``wall_s``, ``compile_s``, ``progress`` and package
 ``versions``. ``solve --json`` writes one; ``reproduce`` writes one per cell.
 """
@@ -28,6 +29,9 @@ COUNTING = (
 )
 
 
+SOLVER_CHECK = "float64 alone: a candidate must balance 100,000 steps again in a batch of one"
+
+
 def precision() -> str:
     """The float type runs use now: ``"float32"``, or ``"float64"`` under ``JAX_ENABLE_X64``."""
     return str(jnp.zeros(()).dtype)
@@ -42,6 +46,8 @@ def summarize(evals, solved) -> dict:
         mean_evaluations_solved=float(ok.mean()) if ok.size else None,
         median_evaluations=float(np.median(evals)),
         sd_evaluations=float(evals.std(ddof=1)) if evals.size > 1 else 0.0,
+        # The standard error of the mean: a difference within two of them is not a difference.
+        se_evaluations=float(evals.std(ddof=1) / np.sqrt(evals.size)) if evals.size > 1 else 0.0,
         max_evaluations=int(evals.max()),
         solved_count=int(solved.sum()),
         runs=int(evals.size),
@@ -76,6 +82,9 @@ def per_seed(res) -> dict:
         solved=solved.tolist(),
         generations=np.asarray(res.generations).tolist(),
         resets=np.asarray(res.resets).tolist(),
+        # Candidate solvers that failed the solver check (cosyne_jax.evaluation), per run.
+        rejected=np.asarray(res.rejected).tolist(),
+        rejected_total=int(np.asarray(res.rejected).sum()),
         # JSON has no NaN or infinity: a run that never had a finite fitness records null.
         best_fitness=[float(v) if np.isfinite(v) else None for v in best],
         **summarize(evals, solved),
@@ -103,6 +112,7 @@ def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_
         seeds=seeds,
         max_evaluations=max_evals,
         damping_variant=cell.damping_variant,
+        solver_check=SOLVER_CHECK if cell.verify else "off",
         precision=precision(),
         evaluation_counting=COUNTING,
     )
@@ -110,7 +120,9 @@ def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_
 
 def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int):
     strategy, net, task, hp, params = cells.inputs(cell)
-    spec = solve.SolveSpec(strategy, net, task, cell.fitness, cell.damping_variant)
+    spec = solve.SolveSpec(
+        strategy, net, task, cell.fitness, cell.damping_variant, verify=cell.verify
+    )
     prepared = solve.prepare(
         solve.seed_keys(seed, seeds), spec, max_evaluations=max_evals, hparams=hp, params=params
     )

@@ -85,6 +85,7 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs) -> dict:
         traced=base.traced,
         damping_variant=base.damping_variant,
         preset=base.preset,
+        verify=base.verify,
         grid=grid,
         seeds=seeds,
         seed=seed,
@@ -153,7 +154,9 @@ def run(
         strategy, net, task, keys, hps, params, active, _ = _batch_inputs(
             base, plan_, b, seeds, seed
         )
-        spec_b = solve.SolveSpec(strategy, net, task, base.fitness, base.damping_variant)
+        spec_b = solve.SolveSpec(
+            strategy, net, task, base.fitness, base.damping_variant, verify=base.verify
+        )
         prepared = solve.prepare(
             keys, spec_b, max_evaluations=max_evaluations, hparams=hps, params=params, active=active
         )
@@ -175,10 +178,12 @@ def run(
         res = jax.device_get(solve.result(result.carry))
         evals = np.asarray(res.evaluations).reshape(-1, seeds)
         solved = np.asarray(res.solved).reshape(-1, seeds)
+        rejected = np.asarray(res.rejected).reshape(-1, seeds)
         batch_rows = []
         for j, i in enumerate(members):
             row = dict(index=i, config=plan_.configs[i], **results.summarize(evals[j], solved[j]))
             row.update(evaluations=evals[j].tolist(), solved=solved[j].tolist())
+            row.update(rejected=int(rejected[j].sum()))
             batch_rows.append(row)
             rows[i] = row
         write_json_atomic(
@@ -214,8 +219,8 @@ def _read_batch(path: Path, members, seeds: int, log) -> list[dict] | None:
 
 
 def to_csv(grid: dict, rows: list[dict]) -> str:
-    stats = ["mean_evaluations", "median_evaluations", "sd_evaluations", "solved_count", "runs"]
-    stats += ["success_rate", "ert"]
+    stats = ["mean_evaluations", "se_evaluations", "median_evaluations", "sd_evaluations"]
+    stats += ["solved_count", "runs", "success_rate", "ert", "rejected"]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow([*grid, *stats, "evaluations"])

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from cosyne_jax import cosyne
 from experiments import cells, methods, plots, report, results
-from experiments.commands.solve import check_run_arguments, parse_assignment
+from experiments.commands.solve import add_verify_argument, check_run_arguments, parse_assignment
 from experiments.io import check_output_folder, write_json_atomic, write_text_atomic
 from physics import checks
 
@@ -68,6 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="METHOD:NAME=VALUE",
         help="a traced setting for one method, e.g. evosax:CMA_ES:std_init=3",
     )
+    add_verify_argument(p)
 
 
 def _split(text: str, what: str) -> list[str]:
@@ -107,7 +108,10 @@ def cells_of(args) -> list[cells.Cell]:
         task, fitness = cells.ROWS[row]
         for m in methods.for_row(row) if paper_rows else chosen:
             preset = args.preset if m == "cosyne" else "default"
-            out.append(cells.Cell(task, fitness, m, traced=settings.get(m, {}), preset=preset))
+            traced = settings.get(m, {})
+            out.append(
+                cells.Cell(task, fitness, m, traced=traced, preset=preset, verify=args.verify)
+            )
     return out
 
 
@@ -159,8 +163,8 @@ def _saved(path: Path, cell: cells.Cell, args) -> dict | None:
         return None
     if not report.matches(saved, cell, args.seeds, args.seed, args.max_evals, results.precision()):
         raise ValueError(
-            f"--resume: {path} was made with other seeds, budget, settings or precision; "
-            "nothing was changed"
+            f"--resume: {path} was made with other seeds, budget, settings, precision or "
+            "solver check; nothing was changed"
         )
     return saved
 

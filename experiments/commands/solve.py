@@ -62,6 +62,17 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         help="a static option of a baseline (cosyne-jax methods lists them), e.g. grow=false",
     )
     p.add_argument("--damping-variant", choices=fitness_lib.DAMPING_VARIANTS, default="state")
+    add_verify_argument(p)
+
+
+def add_verify_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--no-verify",
+        dest="verify",
+        action="store_false",
+        help="count a network that balances 100,000 steps in the batch as a solver at once, "
+        "without the check that it does so again alone in float64 (for comparison)",
+    )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -136,6 +147,7 @@ def cell_from_args(args) -> cells.Cell:
         traced=traced,
         damping_variant=args.damping_variant,
         preset=args.preset,
+        verify=args.verify,
     )
 
 
@@ -271,6 +283,15 @@ def print_table(task: str, fitness: str, s: dict) -> None:
         f"\nwall {s['wall_s']:.1f} s for all runs (compile {s['compile_s']:.1f} s apart); "
         "evaluations: episodes"
     )
+    check = s["config"].get("solver_check", "off")
+    if check == "off":
+        print("solver check off (--no-verify): a network that balances in the batch solves")
+    else:
+        n = s["rejected_total"]
+        print(
+            f"solver check: every solver balanced 100,000 steps again alone in float64; "
+            f"{n} candidate(s) that balanced only in the batch were rejected"
+        )
 
 
 def demo(args) -> int:

@@ -133,3 +133,35 @@ def test_bad_per_seed_shapes_are_named():
         solve.prepare(KEYS, solve.SolveSpec(STRAT, NET, TASK), params=params)
     with pytest.raises(ValueError, match="active must have shape"):
         solve.prepare(KEYS, solve.SolveSpec(STRAT, NET, TASK), active=jnp.ones((3,), bool))
+
+
+def test_solver_check_changes_nothing_when_no_candidate_is_rejected(fused):
+    off = solve.solve(KEYS, STRAT, NET, TASK, max_evaluations=5_000, verify=False)
+    assert np.all(np.asarray(fused.rejected) == 0) and np.all(np.asarray(off.rejected) == 0)
+    np.testing.assert_array_equal(np.asarray(off.evaluations), np.asarray(fused.evaluations))
+    np.testing.assert_array_equal(np.asarray(off.best_weights), np.asarray(fused.best_weights))
+
+
+# Budgets past 1a's first solvers (about 90 evaluations; a few hundred with damping fitness).
+@pytest.mark.parametrize("fitness, budget", [("standard", 300), ("damping", 2_000)])
+def test_a_rejected_candidate_lets_the_run_go_on(monkeypatch, fitness, budget):
+    from cosyne_jax import evaluation
+
+    # Every candidate fails the check: the runs never solve, each rejection is counted, and
+    # the generations it happened in count in full, so the runs spend the whole budget.
+    monkeypatch.setattr(evaluation, "balances_alone", lambda spec, p, w: jnp.array(False))
+    spec = solve.SolveSpec(STRAT, NET, TASK, fitness, episode_chunk=32)  # a program of its own
+    run = solve.prepare(KEYS[:2], spec, max_evaluations=budget)
+    carry = solve.run_jit(spec, *run.args, jnp.int32(solve.GEN_LIMIT))
+    solve.run_jit.clear_cache()
+    res = solve.result(carry)
+    assert not bool(res.solved.any())
+    assert np.all(np.asarray(res.rejected) >= 1)
+    ev, gens = np.asarray(res.evaluations), np.asarray(res.generations)
+    np.testing.assert_array_equal(ev, 20 + 30 * (gens - 1))
+    assert np.all(ev >= budget)
+
+
+def test_verify_must_be_a_bool():
+    with pytest.raises(TypeError, match="verify must be True or False"):
+        solve.SolveSpec(STRAT, NET, TASK, verify="yes")

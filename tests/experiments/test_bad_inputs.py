@@ -400,6 +400,19 @@ def test_reproduce_resume_refuses_a_float64_cell(
     refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "precision")
 
 
+def test_reproduce_resume_refuses_a_cell_made_without_the_solver_check(
+    finished_reproduction, tmp_path, capsys, no_compute
+):
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    cell = r / "cells" / "1a__cosyne.json"
+    data = json.loads(cell.read_text())
+    assert data["config"]["solver_check"].startswith("float64 alone")
+    data["config"]["solver_check"] = "off"
+    cell.write_text(json.dumps(data, indent=2))
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "solver check")
+
+
 # 7. Flags that do not apply ------------------------------------------------------------------
 
 

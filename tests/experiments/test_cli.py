@@ -132,3 +132,19 @@ def test_reproduce_with_a_baseline_ranks_it_beside_the_paper(tmp_path):
     assert "| rwg |" in report and "Rank by mean evaluations" in report
     rwg = json.loads((out / "cells" / "1a__rwg.json").read_text())
     assert rwg["paper_mean_evaluations"] == 199 and rwg["config"]["strategy"]["batch"] == 20
+
+
+def test_no_verify_reaches_the_results_file(tmp_path):
+    out = tmp_path / "off.json"
+    args = ["solve", "--task", "1a", "--seeds", "2", "--max-evals", "2000", "--json", str(out)]
+    assert cli.main([*args, "--no-verify"]) == 0
+    data = json.loads(out.read_text())
+    assert data["config"]["solver_check"] == "off"
+    assert data["rejected"] == [0, 0] and data["rejected_total"] == 0
+    assert cli.main(args) == 0
+    checked = json.loads(out.read_text())
+    assert checked["config"]["solver_check"].startswith("float64 alone")
+    assert len(checked["rejected"]) == 2
+    # Nothing rejected on these seeds, so the check changes no number.
+    if checked["rejected_total"] == 0:
+        assert checked["evaluations"] == data["evaluations"]

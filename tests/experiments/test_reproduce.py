@@ -65,7 +65,10 @@ def test_refusals_exit_2_and_change_nothing(out, capsys):
     assert "already holds a reproduction" in capsys.readouterr().err
     bad_budget = [*ARGS[:-2], "--methods", "cosyne", "--max-evals", "999"]
     assert cli.main([*bad_budget, "--out", str(out), "--resume"]) == 2
-    assert "made with other seeds, budget, settings or precision" in capsys.readouterr().err
+    assert (
+        "made with other seeds, budget, settings, precision or solver check"
+        in capsys.readouterr().err
+    )
     assert (out / "cells" / "1a__cosyne.json").read_bytes() == before
 
 
