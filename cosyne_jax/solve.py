@@ -264,10 +264,18 @@ def result(carry: SolveCarry) -> SolveResult:
     )
 
 
-def seed_keys(seed: int, num_seeds: int) -> Array:
-    """Per-seed keys: seed i's stream does not depend on how many seeds run beside it."""
+def seed_keys(seed: int, num_seeds: int, first: int = 0) -> Array:
+    """Keys of runs ``first`` to ``first + num_seeds - 1`` of base seed ``seed``.
+
+    Run j's key is ``fold_in(key(seed), j)``: its stream does not depend on how many runs go
+    beside it, so disjoint ranges of j (tuning runs 0-199, held-out runs 10,000-10,199) are
+    disjoint sets of runs.
+    """
+    checks.check_int("num_seeds", num_seeds, minimum=0)
+    checks.check_int("first", first, minimum=0, maximum=2**32 - max(num_seeds, 1))
     base = jax.random.key(seed)
-    return jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(num_seeds))
+    runs = jnp.arange(num_seeds, dtype=jnp.uint32) + jnp.uint32(first)
+    return jax.vmap(lambda i: jax.random.fold_in(base, i))(runs)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -40,7 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text)
         module.add_arguments(p)
         p.set_defaults(func=module.run, check=module.check)
-    d = sub.add_parser("demo", help="the main job (make demo): solve task 2b over 50 seeds")
+    d = sub.add_parser(
+        "demo", help="the main job (make demo): solve task 2b over 50 held-out seeds"
+    )
     d.set_defaults(func=solve.demo, check=None)
     return ap
 

@@ -145,6 +145,7 @@ def describe_config(args, strategy, net, task, hp) -> dict:
         task=task.describe(),
         seed=args.seed,
         seeds=args.seeds,
+        first_seed=args.first_seed,
         max_evaluations=args.max_evals,
         precision=results.precision(),
         evaluation_counting=COUNTING,
@@ -167,7 +168,10 @@ def _run(args) -> int:
     )
     spec = solve.SolveSpec(strategy, net, task)
     prepared = solve.prepare(
-        solve.seed_keys(args.seed, args.seeds), spec, max_evaluations=args.max_evals, hparams=hp
+        solve.seed_keys(args.seed, args.seeds, args.first_seed),
+        spec,
+        max_evaluations=args.max_evals,
+        hparams=hp,
     )
     curve, report = results.progress_reporter(args.seeds, lambda line: print(line, flush=True))
     done = execute(prepared, chunk_generations=args.progress_every, on_chunk=report)

@@ -90,3 +90,23 @@ TABLES = {
     ],
 }
 TABLE_NUMBER = {"1a": 1, "1b": 2, "2a": 3, "2b": 4, "2b-damping": 4}
+
+
+def versus(mean_evaluations: float, standard_error: float, paper_mean: float | None) -> str:
+    """Our mean against the paper's: ``"fewer"``, ``"more"``, or ``"level"`` where the two
+    differ by less than two standard errors of our mean (the paper gives no error for most of
+    its means, so its figure is taken as exact); ``"-"`` where the paper has no figure."""
+    if paper_mean is None:
+        return "-"
+    if abs(mean_evaluations - paper_mean) < 2 * standard_error:
+        return "level"
+    return "fewer" if mean_evaluations < paper_mean else "more"
+
+
+def versus_text(s: dict) -> str:
+    """``"0.93x, level"`` for a summary with ``paper_mean_evaluations`` (``"-"`` without)."""
+    ref = s.get("paper_mean_evaluations")
+    if not ref:
+        return "-"
+    verdict = versus(s["mean_evaluations"], s.get("se_evaluations", 0.0), ref)
+    return f"{s['mean_evaluations'] / ref:.2f}x, {verdict}"

@@ -46,12 +46,15 @@ def read_cell(path: Path, runs: int) -> dict:
     return saved
 
 
-def matches(saved: dict, cell: cells.Cell, seeds: int, seed: int, budget: int, dtype: str) -> bool:
-    """Whether a saved cell was made with these seeds, budget, settings and precision."""
+def matches(saved: dict, cell: cells.Cell, runs: tuple, budget: int, dtype: str) -> bool:
+    """Whether a saved cell was made with these runs (base seed, number, first), budget,
+    settings and precision."""
     cfg = saved.get("config", {})
+    seed, seeds, first = runs
     return (
         cfg.get("seeds") == seeds
         and cfg.get("seed") == seed
+        and cfg.get("first_seed", 0) == first
         and cfg.get("max_evaluations") == budget
         and cfg.get("settings", {}).get("traced") == cell.traced
         and cfg.get("settings", {}).get("preset") == cell.preset
@@ -96,8 +99,9 @@ def report(results: list[dict], figures: dict, total_s: float, out: Path) -> str
         "",
         "Evaluations = episodes until the first network balances 100,000 steps "
         "(every episode counts; damping runs do not count the per-generation 100,000-step test). "
-        "Mean +- sd over all runs (an unsolved run counts its whole budget); "
-        "ERT = all evaluations spent / runs solved (COCO). "
+        "Mean +- standard error over all runs (an unsolved run counts its whole budget), then "
+        "the sd; ERT = all evaluations spent / runs solved (COCO). Against the paper's mean: "
+        "fewer or more where the two differ by two standard errors of ours or more, else level. "
         "Wall time per run is the batched wall time divided by the runs (all seeds run together).",
         "",
     ]
@@ -106,18 +110,20 @@ def report(results: list[dict], figures: dict, total_s: float, out: Path) -> str
         lines += [
             f"## Table {paper.TABLE_NUMBER[row]}, {row}: {ROW_TITLES[row]}",
             "",
-            "| method | evaluations (mean +- sd) | median | solved | ERT | budget | wall per run "
-            "| paper |",
-            "|---|---|---|---|---|---|---|---|",
+            "| method | evaluations (mean +- se) | sd | median | solved | ERT | budget "
+            "| wall per run | paper | ours / paper |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in mine:
             per_run = r["wall_s"] / max(r["runs"], 1)
             budget = r.get("config", {}).get("max_evaluations")
+            se = r.get("se_evaluations", r["sd_evaluations"] / np.sqrt(max(r["runs"], 1)))
             lines.append(
-                f"| {r['method']} | {r['mean_evaluations']:,.0f} +- {r['sd_evaluations']:,.0f} "
-                f"| {r['median_evaluations']:,.0f} | {r['solved_count']}/{r['runs']} "
+                f"| {r['method']} | {r['mean_evaluations']:,.0f} +- {se:,.0f} "
+                f"| {r['sd_evaluations']:,.0f} | {r['median_evaluations']:,.0f} "
+                f"| {r['solved_count']}/{r['runs']} "
                 f"| {_fmt(r['ert'])} | {_fmt(budget)} | {per_run * 1000:.0f} ms "
-                f"| {_fmt(r.get('paper_mean_evaluations'))} |"
+                f"| {_fmt(r.get('paper_mean_evaluations'))} | {paper.versus_text(r)} |"
             )
         published = ", ".join(f"{m} {v:,}" for m, v, _ in paper.TABLES[row])
         lines += [

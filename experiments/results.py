@@ -99,8 +99,11 @@ def fastest_run(res) -> int:
     return int(np.argmin(np.where(solved, evals, np.iinfo(np.int64).max)))
 
 
-def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_evals, params):
-    """The results JSON's ``config``: everything needed to rerun the cell."""
+def describe_config(
+    cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_evals, params, first=0
+):
+    """The results JSON's ``config``: everything needed to rerun the cell (runs ``first`` to
+    ``first + seeds - 1`` of base seed ``seed``)."""
     return dict(
         method=cell.method,
         strategy=describe_strategy(strategy),
@@ -110,6 +113,7 @@ def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_
         task=controller.describe_task(task, params),
         seed=seed,
         seeds=seeds,
+        first_seed=first,
         max_evaluations=max_evals,
         damping_variant=cell.damping_variant,
         solver_check=SOLVER_CHECK if cell.verify else "off",
@@ -118,20 +122,25 @@ def describe_config(cell: cells.Cell, strategy, net, task, hp, seed, seeds, max_
     )
 
 
-def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int):
+def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0):
     strategy, net, task, hp, params = cells.inputs(cell)
     spec = solve.SolveSpec(
         strategy, net, task, cell.fitness, cell.damping_variant, verify=cell.verify
     )
     prepared = solve.prepare(
-        solve.seed_keys(seed, seeds), spec, max_evaluations=max_evals, hparams=hp, params=params
+        solve.seed_keys(seed, seeds, first),
+        spec,
+        max_evaluations=max_evals,
+        hparams=hp,
+        params=params,
     )
     return prepared, (strategy, net, task, hp, params)
 
 
-def precompile(cell: cells.Cell, seeds: int, seed: int, max_evals: int) -> float:
+def precompile(cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0) -> float:
     """Compile a cell's program without running it (reproduce does this one cell ahead)."""
-    return execute(_prepare(cell, seeds, seed, max_evals)[0], compile_only=True).compile_s
+    prepared = _prepare(cell, seeds, seed, max_evals, first)[0]
+    return execute(prepared, compile_only=True).compile_s
 
 
 def progress_reporter(seeds: int, log: Callable[[str], None]):
@@ -161,27 +170,34 @@ def run_cell(
     max_evals: int,
     progress_every: int = 20,
     log: Callable[[str], None] = print,
+    first: int = 0,
 ):
-    """Run one cell over ``seeds`` seeds; returns (results dict, SolveResult, net, task)."""
+    """Run one cell over runs ``first`` to ``first + seeds - 1`` of base seed ``seed``; returns
+    (results dict, SolveResult, net, task)."""
     curve, report = progress_reporter(seeds, log)
-    prepared, (strategy, net, task, hp, params) = _prepare(cell, seeds, seed, max_evals)
+    prepared, inputs = _prepare(cell, seeds, seed, max_evals, first)
+    net, task = inputs[1], inputs[2]
     run = execute(prepared, chunk_generations=progress_every, on_chunk=report)
     res = jax.device_get(solve.result(run.carry))
-    out = cell_results(cell, (strategy, net, task, hp, params), res, seed, seeds, max_evals, run)
+    out = cell_results(cell, inputs, res, (seed, seeds, first), max_evals, run)
     # Best fitness so far and evaluations per run after every chunk of generations (per seed).
     out["progress"] = curve
     return out, res, net, task
 
 
-def cell_results(cell: cells.Cell, inputs, res, seed, seeds, max_evals, run: Run) -> dict:
-    """The results JSON of one cell (see the module docstring)."""
+def cell_results(cell: cells.Cell, inputs, res, runs, max_evals, run: Run) -> dict:
+    """The results JSON of one cell (see the module docstring); ``runs`` = (base seed, number
+    of runs, first run)."""
     strategy, net, task, hp, params = inputs
+    seed, seeds, first = runs
     return dict(
         task=task.name,
         fitness=cell.fitness,
         row=cell.row,
         method=cell.method,
-        config=describe_config(cell, strategy, net, task, hp, seed, seeds, max_evals, params),
+        config=describe_config(
+            cell, strategy, net, task, hp, seed, seeds, max_evals, params, first
+        ),
         **per_seed(res),
         paper_mean_evaluations=paper.mean(cell.method, task.name, cell.fitness),
         wall_s=run.wall_s,

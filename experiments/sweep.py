@@ -46,7 +46,7 @@ def _stack(trees):
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *trees)
 
 
-def _batch_inputs(base, plan_: Plan, index: int, seeds: int, seed: int):
+def _batch_inputs(base, plan_: Plan, index: int, seeds: int, seed: int, first: int = 0):
     """(strategy, net, task, keys, hparams, params, active, cells) for one batch, padded."""
     members = plan_.batches[index]
     width = max(len(b) for b in plan_.batches if _same_group(plan_, b, members))
@@ -59,7 +59,7 @@ def _batch_inputs(base, plan_: Plan, index: int, seeds: int, seed: int):
         ph = cells.physics_params(task, cell.traced)
         hps += [hp] * seeds
         params += [ph] * seeds
-    keys = jnp.tile(solve.seed_keys(seed, seeds), width)
+    keys = jnp.tile(solve.seed_keys(seed, seeds, first), width)
     active = jnp.arange(width * seeds) < len(batch_cells) * seeds
     # A grid that leaves the physics alone shares one set of constants: per-lane constants cost
     # about 1.2x the simulation time and compilation (measured on 2b) for nothing. Decided for
@@ -75,7 +75,7 @@ def _same_group(plan_: Plan, a, b) -> bool:
     return static(a[0]) == static(b[0])
 
 
-def spec_of(base, grid, seeds, seed, max_evals, batch_runs) -> dict:
+def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
     """The sweep's specification, as `sweep.json` records it (resume compares it)."""
     return dict(
         task=base.task,
@@ -89,6 +89,7 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs) -> dict:
         grid=grid,
         seeds=seeds,
         seed=seed,
+        first_seed=first,
         max_evaluations=max_evals,
         batch_runs=batch_runs,
         precision=results.precision(),
@@ -129,6 +130,7 @@ def run(
     *,
     seeds: int = 20,
     seed: int = 0,
+    first_seed: int = 0,
     max_evaluations: int = 100_000,
     out: str | os.PathLike,
     resume: bool = False,
@@ -139,7 +141,7 @@ def run(
     """Run (or finish) a sweep; returns one row per configuration, in grid order."""
     out = Path(out)
     plan_ = plan(base, grid, seeds, batch_runs)
-    spec = spec_of(base, grid, seeds, seed, max_evaluations, batch_runs)
+    spec = spec_of(base, grid, seeds, seed, max_evaluations, batch_runs, first_seed)
     _prepare_folder(out, spec, resume)
     ckpt = out / "checkpoint.npz"
     rows: dict[int, dict] = {}
@@ -152,7 +154,7 @@ def run(
             log(f"{head}: done earlier, skipped")
             continue
         strategy, net, task, keys, hps, params, active, _ = _batch_inputs(
-            base, plan_, b, seeds, seed
+            base, plan_, b, seeds, seed, first_seed
         )
         spec_b = solve.SolveSpec(
             strategy, net, task, base.fitness, base.damping_variant, verify=base.verify

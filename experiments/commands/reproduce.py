@@ -22,7 +22,13 @@ from pathlib import Path
 
 from cosyne_jax import cosyne
 from experiments import cells, methods, plots, report, results
-from experiments.commands.solve import add_verify_argument, check_run_arguments, parse_assignment
+from experiments.commands.solve import (
+    add_seed_arguments,
+    add_verify_argument,
+    check_run_arguments,
+    parse_assignment,
+    seed_range,
+)
 from experiments.io import check_output_folder, write_json_atomic, write_text_atomic
 from physics import checks
 
@@ -40,8 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="'paper' (default: every method the paper reports for each row; cosyne-jax methods) "
         "or a list, e.g. cosyne,esp,evosax:CMA_ES (each on every row)",
     )
-    p.add_argument("--seeds", type=int, default=50)
-    p.add_argument("--seed", type=int, default=0)
+    add_seed_arguments(p, 50)
     p.add_argument(
         "--max-evals",
         type=int,
@@ -139,6 +144,7 @@ def check(args) -> None:
     if args.max_evals is None:
         args_for_checks = argparse.Namespace(**{**vars(args), "max_evals": 1})
         check_run_arguments(args_for_checks)
+        args.seeds, args.first_seed = args_for_checks.seeds, args_for_checks.first_seed
     else:
         check_run_arguments(args)
     for cell in cells_of(args):
@@ -161,7 +167,8 @@ def _saved(path: Path, cell: cells.Cell, args) -> dict | None:
     except ValueError as err:
         print(f"{err}; running that cell again", flush=True)
         return None
-    if not report.matches(saved, cell, args.seeds, args.seed, args.max_evals, results.precision()):
+    runs = (args.seed, args.seeds, args.first_seed)
+    if not report.matches(saved, cell, runs, args.max_evals, results.precision()):
         raise ValueError(
             f"--resume: {path} was made with other seeds, budget, settings, precision or "
             "solver check; nothing was changed"
@@ -206,7 +213,7 @@ def run_parallel(items: list, fn, workers: int) -> dict:
 def run(args) -> int:
     out = Path(args.out)
     todo = cells_of(args)
-    print(f"reproducing {len(todo)} cell(s), {args.seeds} seeds each, into {out}", flush=True)
+    print(f"reproducing {len(todo)} cell(s), {seed_range(args)} each, into {out}", flush=True)
     heavy = [c for c in todo if c.task == "2b" and c.method in SLOW_ON_2B]
     if heavy:
         names = ", ".join(f"{c.row} {c.method}" for c in heavy)
@@ -239,7 +246,9 @@ def run(args) -> int:
                 with print_lock:
                     print(f"{head}: {line.strip()}", flush=True)
 
-        res, *_ = results.run_cell(cell, args.seeds, args.seed, budget(args, cell), 5, log=log)
+        res, *_ = results.run_cell(
+            cell, args.seeds, args.seed, budget(args, cell), 5, log=log, first=args.first_seed
+        )
         write_json_atomic(report.cell_file(out, cell), res)
         ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
         with print_lock:
@@ -256,7 +265,14 @@ def run(args) -> int:
     workers = min(jobs(args), max(1, len(pending)))
     ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
     for i in pending[workers:]:
-        ahead.submit(results.precompile, todo[i], args.seeds, args.seed, budget(args, todo[i]))
+        ahead.submit(
+            results.precompile,
+            todo[i],
+            args.seeds,
+            args.seed,
+            budget(args, todo[i]),
+            args.first_seed,
+        )
     try:
         saved.update(run_parallel(pending, run_one, workers))
     finally:

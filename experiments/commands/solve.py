@@ -7,13 +7,17 @@ import argparse
 import numpy as np
 
 from cosyne_jax import cosyne, networks
-from experiments import cells, controller, methods, results
+from experiments import cells, controller, methods, paper, results
 from experiments.io import check_output_file, write_json_atomic
 from physics import checks, tasks
 from physics import fitness as fitness_lib
 
 MAX_SEEDS = 100_000
 MAX_SEED = 2**63 - 1
+MAX_RUN = 2**32  # run indices are folded into the key as uint32
+# Configurations are tuned on runs 0-199 and reported on runs 10,000-10,199, a range fixed before
+# any tuning on it (README, "Tuning and held-out seeds"); the demo takes the first 50 of them.
+TUNING_SEEDS, HELD_OUT_SEEDS, DEMO_SEEDS = "0:200", "10000:10200", "10000:10050"
 MAX_BUDGET = 2**31 - 2
 # Flags that set a traced CoSyNE hyperparameter, by their hyperparameter name.
 FLAG_SETTINGS = ("mutation_rate", "cauchy_scale", "init_range", "burst_scale", "stagnation_gens")
@@ -29,8 +33,7 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         help="cosyne (default), a baseline (rwg, cne, esp, sane, ep, cmaes) or evosax:<Strategy>; "
         "cosyne-jax methods lists them",
     )
-    p.add_argument("--seeds", type=int, default=default_seeds, help="independent runs")
-    p.add_argument("--seed", type=int, default=0, help="base seed; run i uses fold_in(seed, i)")
+    add_seed_arguments(p, default_seeds)
     p.add_argument(
         "--network", choices=networks.READINGS, help="CoSyNE's and evosax's network (one-unit)"
     )
@@ -110,6 +113,42 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_seed_arguments(p: argparse.ArgumentParser, default_seeds: int) -> None:
+    p.add_argument(
+        "--seeds",
+        default=str(default_seeds),
+        metavar="N|A:B",
+        help=f"the runs: a count N (runs 0 to N-1; default {default_seeds}) or a range A:B (runs "
+        "A to B-1), e.g. 0:200 to tune and 10000:10200 to report (README, seeds)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="base seed; run j uses fold_in(seed, j)")
+
+
+def parse_seeds(value) -> tuple[int, int]:
+    """``--seeds``: (first run, number of runs) of a count ``N`` or a range ``A:B``."""
+    text = str(value).strip()
+    first, sep, stop = text.partition(":")
+    try:
+        numbers = [int(first), int(stop)] if sep else [0, int(text)]
+    except ValueError:
+        raise ValueError(
+            f"--seeds must be a count N or a range A:B of whole numbers, got {text!r}"
+        ) from None
+    if sep and numbers[1] <= numbers[0]:
+        raise ValueError(f"--seeds {text}: a range A:B needs B > A (it runs A to B-1)")
+    if numbers[0] < 0:
+        raise ValueError(f"--seeds {text}: runs start at 0")
+    return numbers[0], numbers[1] - numbers[0]
+
+
+def seed_range(args) -> str:
+    """The runs as a reader sees them: ``"50 seeds"`` or ``"seeds 10000-10199"``."""
+    first = getattr(args, "first_seed", 0)
+    if first == 0:
+        return f"{args.seeds} seeds"
+    return f"{args.seeds} seeds ({first}-{first + args.seeds - 1})"
+
+
 def parse_assignment(text: str) -> tuple[str, float]:
     """``NAME=VALUE`` with a finite number."""
     name, sep, value = text.partition("=")
@@ -153,7 +192,12 @@ def cell_from_args(args) -> cells.Cell:
 
 def check_run_arguments(args) -> None:
     """``--seeds``, ``--seed`` and ``--max-evals``, shared by the commands that run cells."""
+    if not isinstance(args.seeds, int):
+        args.first_seed, args.seeds = parse_seeds(args.seeds)
+    args.first_seed = getattr(args, "first_seed", 0)
     checks.check_int("--seeds", args.seeds, minimum=1, maximum=MAX_SEEDS)
+    if args.first_seed + args.seeds > MAX_RUN:
+        raise ValueError(f"--seeds: runs are numbered below {MAX_RUN:,}")
     checks.check_int("--seed", args.seed, minimum=0, maximum=MAX_SEED)
     checks.check_int("--max-evals", args.max_evals, minimum=1, maximum=MAX_BUDGET)
 
@@ -207,7 +251,7 @@ def run(args) -> int:
     print(
         f"{cell.method} on task {task.name} ({args.fitness} fitness): {net.kind} network, "
         f"{net.num_weights} weights, {size} networks/generation, "
-        f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
+        f"{seed_range(args)}, budget {args.max_evals:,} evaluations",
         flush=True,
     )
     if args.max_evals < size:
@@ -222,6 +266,7 @@ def run(args) -> int:
         args.max_evals,
         args.progress_every,
         log=lambda line: print(line, flush=True),
+        first=args.first_seed,
     )
     print_table(task.name, args.fitness, out)
     if args.json:
@@ -238,7 +283,8 @@ def best_provenance(args, res) -> tuple[int, dict]:
     if not solved.any():
         print("no run solved the task; --save-best writes run 0's best network")
     i = results.fastest_run(res)
-    return i, dict(seed=args.seed, run=i, evaluations=int(evals[i]), solved=bool(solved[i]))
+    run = getattr(args, "first_seed", 0) + i
+    return i, dict(seed=args.seed, run=run, evaluations=int(evals[i]), solved=bool(solved[i]))
 
 
 def save_best(args, cell, net, task, res) -> None:
@@ -262,18 +308,21 @@ def save_best(args, cell, net, task, res) -> None:
 
 
 def print_table(task: str, fitness: str, s: dict) -> None:
-    head = ["task", "fitness", "mean", "median", "sd", "max", "solved", "ERT", "paper mean"]
+    head = ["task", "fitness", "mean", "se", "median", "sd", "max", "solved", "ERT", "paper mean"]
+    head.append("ours / paper")
     ref = s["paper_mean_evaluations"]
     row = [
         task,
         fitness,
         f"{s['mean_evaluations']:,.0f}",
+        f"{s['se_evaluations']:,.0f}",
         f"{s['median_evaluations']:,.0f}",
         f"{s['sd_evaluations']:,.0f}",
         f"{s['max_evaluations']:,}",
         f"{s['solved_count']}/{s['runs']}",
         f"{s['ert']:,.0f}" if s["ert"] is not None else "-",
         f"{ref:,}" if ref is not None else "-",
+        paper.versus_text(s),
     ]
     widths = [max(len(a), len(b)) for a, b in zip(head, row, strict=True)]
     print()
@@ -289,15 +338,15 @@ def print_table(task: str, fitness: str, s: dict) -> None:
     else:
         n = s["rejected_total"]
         print(
-            f"solver check: every solver balanced 100,000 steps again alone in float64; "
-            f"{n} candidate(s) that balanced only in the batch were rejected"
+            f"solver check: every solver balanced 100,000 steps again alone in float64 "
+            f"({n} candidate(s) rejected that balanced only in the batch)"
         )
 
 
 def demo(args) -> int:
-    """The main job (``make demo``): the hardest task of the paper, 2b, over 50 seeds."""
+    """The main job (``make demo``): the hardest task of the paper, 2b, over 50 held-out seeds."""
     from experiments import cli
 
-    ns = cli.build_parser().parse_args(["solve", "--task", "2b", "--seeds", "50"])
+    ns = cli.build_parser().parse_args(["solve", "--task", "2b", "--seeds", DEMO_SEEDS])
     check(ns)
     return run(ns)

@@ -41,7 +41,9 @@ def check(args) -> None:
     base = check_cell(args)
     grid = grid_lib.parse_grid(args.grid)
     grid_lib.plan(base, grid, args.seeds, args.batch_runs)
-    spec = sweep.spec_of(base, grid, args.seeds, args.seed, args.max_evals, args.batch_runs)
+    spec = sweep.spec_of(
+        base, grid, args.seeds, args.seed, args.max_evals, args.batch_runs, args.first_seed
+    )
     sweep.check_folder(out, spec, args.resume)
 
 
@@ -59,6 +61,7 @@ def run(args) -> int:
         grid,
         seeds=args.seeds,
         seed=args.seed,
+        first_seed=args.first_seed,
         max_evaluations=args.max_evals,
         out=args.out,
         resume=args.resume,

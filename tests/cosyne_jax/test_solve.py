@@ -165,3 +165,15 @@ def test_a_rejected_candidate_lets_the_run_go_on(monkeypatch, fitness, budget):
 def test_verify_must_be_a_bool():
     with pytest.raises(TypeError, match="verify must be True or False"):
         solve.SolveSpec(STRAT, NET, TASK, verify="yes")
+
+
+def test_seed_ranges_are_slices_of_one_stream():
+    whole = jax.random.key_data(solve.seed_keys(7, 6))
+    part = jax.random.key_data(solve.seed_keys(7, 3, first=2))
+    np.testing.assert_array_equal(part, whole[2:5])
+    far = jax.random.key_data(solve.seed_keys(7, 2, first=10_000))
+    assert not np.any(np.all(far[:, None] == whole[None], axis=-1))
+    with pytest.raises(ValueError, match="first"):
+        solve.seed_keys(0, 2, first=-1)
+    with pytest.raises(ValueError, match="num_seeds"):
+        solve.seed_keys(0, -1)

@@ -413,6 +413,19 @@ def test_reproduce_resume_refuses_a_cell_made_without_the_solver_check(
     refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "solver check")
 
 
+def test_reproduce_resume_refuses_cells_of_another_seed_range(
+    finished_reproduction, tmp_path, capsys, no_compute
+):
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    cell = r / "cells" / "1a__cosyne.json"
+    data = json.loads(cell.read_text())
+    assert data["config"]["first_seed"] == 0
+    data["config"]["first_seed"] = 100
+    cell.write_text(json.dumps(data, indent=2))
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "other seeds")
+
+
 # 7. Flags that do not apply ------------------------------------------------------------------
 
 

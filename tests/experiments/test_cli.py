@@ -148,3 +148,45 @@ def test_no_verify_reaches_the_results_file(tmp_path):
     # Nothing rejected on these seeds, so the check changes no number.
     if checked["rejected_total"] == 0:
         assert checked["evaluations"] == data["evaluations"]
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [("50", (0, 50)), ("0:200", (0, 200)), ("10000:10200", (10_000, 200)), (" 3:4 ", (3, 1))],
+)
+def test_seeds_is_a_count_or_a_range(text, expected):
+    from experiments.commands.solve import parse_seeds
+
+    assert parse_seeds(text) == expected
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [("4:4", "needs B > A"), ("9:2", "needs B > A"), ("a:b", "whole numbers"), ("-2:3", "start")],
+)
+def test_bad_seed_ranges_exit_2_naming_seeds(text, match, capsys):
+    assert cli.main(["solve", "--task", "1a", f"--seeds={text}"]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds" in err and match in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_seed_range_runs_those_runs_of_the_stream(tmp_path):
+    whole, part = tmp_path / "whole.json", tmp_path / "part.json"
+    args = ["solve", "--task", "1a", "--max-evals", "3000", "--json"]
+    assert cli.main([*args, str(whole), "--seeds", "4"]) == 0
+    assert cli.main([*args, str(part), "--seeds", "2:4"]) == 0
+    w, p = json.loads(whole.read_text()), json.loads(part.read_text())
+    assert p["config"]["first_seed"] == 2 and p["config"]["seeds"] == 2
+    assert w["config"]["first_seed"] == 0
+    assert p["evaluations"] == w["evaluations"][2:]
+
+
+def test_the_verdict_against_the_paper_needs_two_standard_errors():
+    from experiments import paper
+
+    assert paper.versus(90.0, 5.0, 98) == "level"  # 8 < 2 x 5
+    assert paper.versus(85.0, 5.0, 98) == "fewer"
+    assert paper.versus(110.0, 5.0, 98) == "more"
+    assert paper.versus(90.0, 5.0, None) == "-"
+    s = dict(mean_evaluations=49.0, se_evaluations=1.0, paper_mean_evaluations=98)
+    assert paper.versus_text(s) == "0.50x, fewer"
