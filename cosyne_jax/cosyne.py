@@ -20,6 +20,14 @@ rows = networks (population[P, n]). One generation, as the authors' code of the 
 ``loop="algorithm2"`` is the literal Algorithm 2 instead: m networks per generation, the l offspring
 replace the l least fit (lines 9-11), and only the new offspring are mutated (Section 5.3: "each
 weight in a new network"). Fitness is maximised; NaN counts as the worst value.
+
+Beyond the paper (issue 13's variants, off by default): ``order="offspring-first"`` puts the new
+offspring before the survivors, so they are evaluated first (a run stops at its first solver, and
+the paper does not fix the order); ``mutation="self-adaptive"`` gives every weight entry its own
+Cauchy scale, which travels with the entry through permutation and crossover and is mutated
+log-normally before the entry (sigma' = sigma exp(tau N(0, 1)), then w' = w + Cauchy(sigma')), as
+an evolution strategy's self-adaptation does (Schwefel; Beyer & Schwefel 2002), with
+tau = ``scale_learning_rate``.
 """
 
 from __future__ import annotations
@@ -37,6 +45,9 @@ Array = jax.Array
 LOOPS = ("g07", "algorithm2")
 STAGNATION = ("restart", "burst", "none")
 PERMUTATIONS = ("all", "eq1")
+ORDERS = ("survivors-first", "offspring-first")
+MUTATIONS = ("fixed", "self-adaptive")
+SCALE_BOUNDS = (1e-3, 1e3)  # a self-adapted scale stays within these (no collapse, no overflow)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +63,10 @@ class CosyneConfig:
       stagnation: what a stagnant run does: ``"restart"``, ``"burst"`` (G07) or ``"none"``; how
         many generations count as stagnant is the hyperparameter ``stagnation_gens``.
       permutation: ``"all"`` (the paper's experiments) or ``"eq1"`` (Eq. 1 marking).
+      order: ``"survivors-first"`` (G07's rows: survivors, then offspring) or
+        ``"offspring-first"`` (the offspring are evaluated first).
+      mutation: ``"fixed"`` (one Cauchy scale, the paper's) or ``"self-adaptive"`` (a scale per
+        weight entry, inherited and mutated with it).
     """
 
     num_weights: int
@@ -60,6 +75,8 @@ class CosyneConfig:
     loop: str = "g07"
     stagnation: str = "restart"
     permutation: str = "all"
+    order: str = "survivors-first"
+    mutation: str = "fixed"
 
     def __post_init__(self):
         checks.check_int("num_weights", self.num_weights, minimum=1)
@@ -67,6 +84,8 @@ class CosyneConfig:
         checks.check_choice("loop", self.loop, LOOPS)
         checks.check_choice("stagnation", self.stagnation, STAGNATION)
         checks.check_choice("permutation", self.permutation, PERMUTATIONS)
+        checks.check_choice("order", self.order, ORDERS)
+        checks.check_choice("mutation", self.mutation, MUTATIONS)
         if self.loop == "algorithm2" and self.num_offspring >= self.subpop_size:
             raise ValueError("subpop_size too small for the paper loop's replacement")
         operators.segment_tables(self.segments, self.num_weights)
@@ -103,6 +122,7 @@ class CosyneParams:
     init_range: float | Array = 20.0
     burst_scale: float | Array = 0.05
     stagnation_gens: int | Array = 10
+    scale_learning_rate: float | Array = 0.3
 
     def replace(self, **changes) -> CosyneParams:
         """A copy with `changes`, checked (``check_params``)."""
@@ -121,6 +141,7 @@ def check_params(hparams: CosyneParams) -> CosyneParams:
     checks.check_probability("mutation_rate", hparams.mutation_rate)
     for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "stagnation_gens"):
         checks.check_positive(name, getattr(hparams, name))
+    checks.check_nonnegative("scale_learning_rate", hparams.scale_learning_rate)
     checks.check_integral("stagnation_gens", hparams.stagnation_gens)
     return hparams
 
@@ -143,6 +164,7 @@ class CosyneState:
       stagnant: generations without improving ``reset_best``.
       generation: generations told so far.
       resets: population resets (bursts or restarts) so far.
+      scales: (P, n) each entry's own Cauchy scale (``mutation="self-adaptive"``), else (P, 0).
     """
 
     population: Array
@@ -155,6 +177,7 @@ class CosyneState:
     stagnant: Array
     generation: Array
     resets: Array
+    scales: Array
 
 
 jax.tree_util.register_dataclass(
@@ -208,7 +231,13 @@ class Cosyne:
             stagnant=jnp.array(0, jnp.int32),
             generation=jnp.array(0, jnp.int32),
             resets=jnp.array(0, jnp.int32),
+            scales=self._fresh_scales(hparams, pop.dtype),
         )
+
+    def _fresh_scales(self, hparams: CosyneParams, dtype) -> Array:
+        p = self.config.population_size
+        n = self.config.num_weights if self.config.mutation == "self-adaptive" else 0
+        return jnp.full((p, n), hparams.cauchy_scale, dtype)
 
     def ask(
         self, key: Array, state: CosyneState, hparams: CosyneParams
@@ -222,10 +251,12 @@ class Cosyne:
             prob = operators.eq1_probabilities(state.fitness, state.has_fitness, n)
             marked = marked & (jax.random.uniform(key_mark, (p, n)) < prob[:, None])
         keys = jax.random.split(key_perm, n)
-        permuted = jax.vmap(operators.permute_marked, in_axes=(0, 1, 1), out_axes=1)(
-            keys, state.population, marked
-        )
-        return permuted, dataclasses.replace(state, population=permuted)
+        permute = jax.vmap(operators.permute_marked, in_axes=(0, 1, 1), out_axes=1)
+        permuted = permute(keys, state.population, marked)
+        scales = state.scales
+        if cfg.mutation == "self-adaptive":
+            scales = permute(keys, scales, marked)  # the same keys: each scale stays with its entry
+        return permuted, dataclasses.replace(state, population=permuted, scales=scales)
 
     def tell(
         self,
@@ -238,7 +269,7 @@ class Cosyne:
         cfg = self.config
         p, n, m = cfg.population_size, cfg.num_weights, cfg.subpop_size
         nb, nl = cfg.num_parents, cfg.num_offspring
-        key_cross, key_mut_mask, key_mut, key_reset = jax.random.split(key, 4)
+        key_cross, key_mut_mask, key_mut, key_reset, key_scale = jax.random.split(key, 5)
         fitness = jnp.asarray(fitness, jnp.float32)
         fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
 
@@ -257,18 +288,33 @@ class Cosyne:
         order = jnp.argsort(-fitness, stable=True)
         ranked, ranked_fit = population[order], fitness[order]
         children = operators.crossover(key_cross, ranked[:nb], cfg.segments)
-        if cfg.loop == "g07":
-            new_pop = jnp.concatenate([ranked[:m], children])
-            new_fit = jnp.concatenate([ranked_fit[:m], jnp.full((nl,), -jnp.inf)])
-            mutable = jnp.arange(p) >= nb  # all but the parents, offspring included
-        else:
-            new_pop = jnp.concatenate([ranked[: m - nl], children])
-            new_fit = jnp.concatenate([ranked_fit[: m - nl], jnp.full((nl,), -jnp.inf)])
-            mutable = jnp.arange(p) >= m - nl  # the new offspring only
-        has_fit = jnp.arange(p) < p - nl
+        kept = m if cfg.loop == "g07" else m - nl  # survivors
+        rows = jnp.arange(p)
+        # The survivors' rows and the offspring's, in the order they will be evaluated.
+        first = cfg.order == "offspring-first"
+        join = lambda survivors, offspring: jnp.concatenate(
+            [offspring, survivors] if first else [survivors, offspring]
+        )
+        new_pop = join(ranked[:kept], children)
+        new_fit = join(ranked_fit[:kept], jnp.full((nl,), -jnp.inf))
+        is_offspring = (rows < nl) if first else (rows >= kept)
+        is_parent = ((rows >= nl) & (rows < nl + nb)) if first else (rows < nb)
+        # G07 mutates all but the parents, offspring included; Algorithm 2 the offspring only.
+        mutable = ~is_parent if cfg.loop == "g07" else is_offspring
+        has_fit = ~is_offspring
         hit = mutable[:, None] & (jax.random.uniform(key_mut_mask, (p, n)) < hparams.mutation_rate)
+        if cfg.mutation == "self-adaptive":
+            parents_scales = state.scales[order][:nb]
+            scales = join(
+                state.scales[order][:kept],
+                operators.crossover(key_cross, parents_scales, cfg.segments),
+            )
+            factor = jnp.exp(hparams.scale_learning_rate * jax.random.normal(key_scale, (p, n)))
+            scales = jnp.where(hit, jnp.clip(scales * factor, *SCALE_BOUNDS), scales)
+        else:
+            scales = hparams.cauchy_scale
         noise = operators.truncated_cauchy(
-            key_mut, (p, n), hparams.cauchy_scale, hparams.cauchy_cut, new_pop.dtype
+            key_mut, (p, n), scales, hparams.cauchy_cut, new_pop.dtype
         )
         new_pop = jnp.where(hit, new_pop + noise, new_pop)
 
@@ -281,6 +327,8 @@ class Cosyne:
             else:
                 fresh = operators.symmetric_uniform(key_reset, (p, n), hparams.init_range)
             new_pop = jnp.where(do_reset, fresh, new_pop)
+            if cfg.mutation == "self-adaptive":
+                scales = jnp.where(do_reset, hparams.cauchy_scale, scales)
             new_fit = jnp.where(do_reset, -jnp.inf, new_fit)
             has_fit = jnp.where(do_reset, False, has_fit)
             reset_best = jnp.where(do_reset, -jnp.inf, reset_best)
@@ -297,6 +345,7 @@ class Cosyne:
             stagnant=stagnant.astype(jnp.int32),
             generation=state.generation + 1,
             resets=state.resets + jnp.asarray(do_reset, jnp.int32),
+            scales=scales if cfg.mutation == "self-adaptive" else state.scales,
         )
 
 

@@ -36,6 +36,8 @@ STATIC = {
     "loop": "g07",
     "stagnation": "restart",
     "permutation": "all",
+    "order": "survivors-first",
+    "mutation": "fixed",
     "population_size": None,  # evosax lambda: 4 + floor(3 ln n)
 }
 STATIC_CHOICES = {
@@ -43,9 +45,19 @@ STATIC_CHOICES = {
     "loop": cosyne.LOOPS,
     "stagnation": cosyne.STAGNATION,
     "permutation": cosyne.PERMUTATIONS,
+    "order": cosyne.ORDERS,
+    "mutation": cosyne.MUTATIONS,
 }
 # Which static settings apply to which method (others are refused, not silently ignored).
-COSYNE_STATIC = ("network", "subpop_size", "loop", "stagnation", "permutation")
+COSYNE_STATIC = (
+    "network",
+    "subpop_size",
+    "loop",
+    "stagnation",
+    "permutation",
+    "order",
+    "mutation",
+)
 EVOSAX_STATIC = ("network", "population_size")
 INTEGER_SETTINGS = ("subpop_size", "population_size", "stagnation_gens")
 MIN_SUBPOP, MIN_POPULATION = 4, 2
@@ -254,6 +266,8 @@ def build(cell: Cell):
             loop=cell.setting("loop"),
             stagnation=cell.setting("stagnation"),
             permutation=cell.setting("permutation"),
+            order=cell.setting("order"),
+            mutation=cell.setting("mutation"),
         )
     else:
         strategy = evosax_adapter.make(

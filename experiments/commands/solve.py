@@ -50,6 +50,12 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
     p.add_argument("--stagnation", choices=cosyne.STAGNATION, help="default: from --preset")
     p.add_argument("--permutation", choices=cosyne.PERMUTATIONS, help="default: all")
     p.add_argument(
+        "--order", choices=cosyne.ORDERS, help="which rows are evaluated first (default: survivors)"
+    )
+    p.add_argument(
+        "--mutation", choices=cosyne.MUTATIONS, help="one Cauchy scale, or one per weight entry"
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -165,6 +171,8 @@ def cell_from_args(args) -> cells.Cell:
         loop=args.loop,
         stagnation=args.stagnation,
         permutation=args.permutation,
+        order=args.order,
+        mutation=args.mutation,
         population_size=args.population_size,
     )
     static = {k: v for k, v in static.items() if v is not None}

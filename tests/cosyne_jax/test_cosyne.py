@@ -206,3 +206,92 @@ def test_presets():
     assert cosyne.preset("algorithm2")[0]["loop"] == "algorithm2"
     with pytest.raises(ValueError, match="unknown preset 'fast'"):
         cosyne.preset("fast")
+
+
+# Variants beyond the paper (issue 13) ------------------------------------------------------
+
+
+def _evaluated(s, hp):
+    st = s.init(jax.random.key(0), hp)
+    return cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(30, bool)})
+
+
+def test_offspring_first_holds_the_same_networks_in_another_order():
+    fit = jax.random.permutation(jax.random.key(5), 30).astype(jnp.float32)
+    rows = {}
+    for order in cosyne.ORDERS:
+        s = strategy(order=order)
+        hp = s.default_params().replace(mutation_rate=0.0)
+        st = _evaluated(s, hp)
+        rows[order] = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    a, b = rows["survivors-first"], rows["offspring-first"]
+    # The same survivors and children (same keys), the offspring rows moved to the front.
+    np.testing.assert_array_equal(np.asarray(b.population[10:]), np.asarray(a.population[:20]))
+    np.testing.assert_array_equal(np.asarray(b.population[:10]), np.asarray(a.population[20:]))
+    np.testing.assert_array_equal(np.asarray(b.has_fitness), np.arange(30) >= 10)
+    # The parents (the top quarter) are now rows 10-14, and they stay unmutated.
+    order = np.argsort(-np.asarray(fit), kind="stable")
+    s = strategy(order="offspring-first")
+    st = _evaluated(s, s.default_params())
+    b = s.tell(jax.random.key(1), st, st.population, fit, s.default_params())
+    np.testing.assert_array_equal(
+        np.asarray(b.population[10:15]), np.asarray(st.population)[order][:5]
+    )
+    # ask then permutes the survivors only, and hands the offspring out first.
+    pop, _ = s.ask(jax.random.key(2), b, s.default_params())
+    np.testing.assert_array_equal(np.asarray(pop[:10]), np.asarray(b.population[:10]))
+
+
+def test_self_adapted_scales_travel_with_their_entries():
+    s = strategy(mutation="self-adaptive")
+    hp = s.default_params()
+    st = s.init(jax.random.key(0), hp)
+    assert st.scales.shape == (30, 12) and bool(jnp.all(st.scales == hp.cauchy_scale))
+    assert strategy().init(jax.random.key(0), hp).scales.shape == (30, 0)
+    # Tag every entry's scale with its value, then check that ask moves the two together.
+    st = s.tell(jax.random.key(1), _evaluated(s, hp), st.population, jnp.arange(30.0), hp)
+    tagged = cosyne.CosyneState(**{**st.__dict__, "scales": st.population + 1000.0})
+    pop, asked = s.ask(jax.random.key(2), tagged, hp)
+    np.testing.assert_array_equal(np.asarray(asked.scales), np.asarray(pop) + 1000.0)
+    assert not np.array_equal(np.asarray(pop), np.asarray(st.population))
+
+
+def test_self_adaptation_mutates_scales_log_normally_where_weights_mutate():
+    s = strategy(m=40, mutation="self-adaptive")
+    hp = s.default_params().replace(scale_learning_rate=0.5)
+    st = s.init(jax.random.key(0), hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(60, bool)})
+    fit = jnp.arange(60.0)[::-1]  # already sorted
+    new = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    moved = np.asarray(
+        new.population
+        != s.tell(
+            jax.random.key(1), st, st.population, fit, hp.replace(mutation_rate=0.0)
+        ).population
+    )
+    ratio = np.asarray(new.scales) / hp.cauchy_scale
+    np.testing.assert_array_equal(ratio[~moved], 1.0)  # unmutated entries keep their scale
+    logs = np.log(ratio[moved])
+    assert logs.std() == pytest.approx(0.5, rel=0.15) and abs(logs.mean()) < 0.1
+    assert not moved[:10].any()  # parents keep weights and scales
+
+
+def test_a_restart_resets_the_self_adapted_scales():
+    s = strategy(mutation="self-adaptive")
+    hp = s.default_params().replace(stagnation_gens=1)
+    st = _evaluated(s, hp)
+    st = cosyne.CosyneState(
+        **{**st.__dict__, "scales": st.scales * 7.0, "reset_best": jnp.float32(100.0)}
+    )
+    new = s.tell(jax.random.key(1), st, st.population, jnp.zeros(30), hp)
+    assert int(new.resets) == 1
+    np.testing.assert_array_equal(np.asarray(new.scales), hp.cauchy_scale)
+
+
+def test_bad_variant_switches():
+    with pytest.raises(ValueError, match="order"):
+        strategy(order="random")
+    with pytest.raises(ValueError, match="mutation"):
+        strategy(mutation="adaptive")
+    with pytest.raises(ValueError, match="scale_learning_rate"):
+        strategy().default_params().replace(scale_learning_rate=-1.0)
