@@ -366,26 +366,19 @@ PRESETS = {
     "algorithm2": dict(
         switches=dict(loop="algorithm2", stagnation="restart"), hparams=PAPER_HPARAMS
     ),
-    # Beyond the paper (issue 13; README, "Beyond the paper"), tuned on runs 0-199 only: the
-    # offspring evaluated first and Cauchy steps cut at 30, of scale 10 (3 on task 2b).
+    # Beyond the paper (issue 13; README, "Tuning and held-out seeds"), tuned on runs 0-199 only:
+    # the offspring evaluated first, and Cauchy steps cut at 30 instead of 10.
     "tuned": dict(
         switches=dict(loop="g07", stagnation="restart", order="offspring-first"),
-        hparams=dict(cauchy_scale=10.0, cauchy_cut=30.0),
-        per_task={"2b": dict(cauchy_scale=3.0)},
+        hparams=dict(cauchy_cut=30.0),
     ),
 }
 
 
-def preset(name: str, task: str | None = None) -> tuple[dict, dict]:
-    """(switches for ``make``, hyperparameter overrides for ``default_params().replace``).
-
-    ``task`` (``"1a"`` ... ``"2b"``) adds the preset's settings for that task, where it has any;
-    without it (any other problem) the preset's general settings apply.
-    """
+def preset(name: str) -> tuple[dict, dict]:
+    """(switches for ``make``, hyperparameter overrides for ``default_params().replace``)."""
     checks.check_choice("preset", name, tuple(PRESETS))
-    entry = PRESETS[name]
-    hparams = dict(entry["hparams"]) | entry.get("per_task", {}).get(task, {})
-    return dict(entry["switches"]), hparams
+    return dict(PRESETS[name]["switches"]), dict(PRESETS[name]["hparams"])
 
 
 def make(network, subpop_size: int = 30, **switches) -> Cosyne:

@@ -296,7 +296,7 @@ def hyperparameters(strategy, cell: Cell, values: dict | None = None):
                 raise ValueError(f"{name} must be a whole number, got {hp_values[name]}")
             hp_values[name] = int(hp_values[name])
     if cell.method == "cosyne":
-        _, preset_hp = cosyne.preset(cell.preset, cell.task)
+        _, preset_hp = cosyne.preset(cell.preset)
         return strategy.default_params().replace(**(preset_hp | hp_values))
     if methods.is_baseline(cell.method):
         return strategy.default_params().replace(**hp_values)

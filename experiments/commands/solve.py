@@ -45,7 +45,7 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         default="default",
         help="CoSyNE configuration: default (measured best), paper (its hyperparameters), g07 "
         "(the authors' code: burst), algorithm2 (the literal loop), tuned (beyond the paper: "
-        "offspring first, wider steps; README); flags below override it",
+        "offspring first, Cauchy cut 30; README); flags below override it",
     )
     p.add_argument("--loop", choices=cosyne.LOOPS, help="CoSyNE's loop (default: from --preset)")
     p.add_argument("--stagnation", choices=cosyne.STAGNATION, help="default: from --preset")

@@ -206,10 +206,8 @@ def test_presets():
     assert cosyne.preset("algorithm2")[0]["loop"] == "algorithm2"
     with pytest.raises(ValueError, match="unknown preset 'fast'"):
         cosyne.preset("fast")
-    switches, hp = cosyne.preset("tuned", "2a")
-    assert switches["order"] == "offspring-first" and hp["cauchy_cut"] == 30.0
-    assert cosyne.preset("tuned", "2b")[1] == {"cauchy_scale": 3.0, "cauchy_cut": 30.0}
-    assert cosyne.preset("tuned")[1] == cosyne.preset("tuned", "1a")[1]  # no task: general
+    switches, hp = cosyne.preset("tuned")
+    assert switches["order"] == "offspring-first" and hp == {"cauchy_cut": 30.0}
 
 
 # Variants beyond the paper (issue 13) ------------------------------------------------------

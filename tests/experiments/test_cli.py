@@ -190,3 +190,17 @@ def test_the_verdict_against_the_paper_needs_two_standard_errors():
     assert paper.versus(90.0, 5.0, None) == "-"
     s = dict(mean_evaluations=49.0, se_evaluations=1.0, paper_mean_evaluations=98)
     assert paper.versus_text(s) == "0.50x, fewer"
+
+
+def test_variant_switches_and_the_tuned_preset_reach_the_results_file(tmp_path):
+    out = tmp_path / "v.json"
+    args = ["solve", "--seeds", "2", "--max-evals", "300", "--json", str(out)]
+    variant = ["--order", "offspring-first", "--mutation", "self-adaptive"]
+    assert cli.main([*args, "--task", "1a", *variant]) == 0
+    cfg = json.loads(out.read_text())["config"]
+    assert cfg["strategy"]["order"] == "offspring-first"
+    assert cfg["strategy"]["mutation"] == "self-adaptive"
+    assert cli.main([*args, "--task", "2b", "--preset", "tuned"]) == 0
+    cfg = json.loads(out.read_text())["config"]
+    assert cfg["strategy"]["order"] == "offspring-first"
+    assert cfg["hparams"]["cauchy_scale"] == 3.0 and cfg["hparams"]["cauchy_cut"] == 30.0
