@@ -110,10 +110,11 @@ class CosyneConfig:
 class CosyneParams:
     """Traced hyperparameters (a pytree: vmap over it for sweeps).
 
-    Defaults: the configuration measured best across the paper's five rows (docs/results.md):
-    the paper's mutation rate 0.3 (Section 5.3) and G07's Cauchy cut 10, but Cauchy scale 3 (the
-    paper's alpha, Section 4: 0.3) and initial weights from U[-20, 20] (Section 5.3: [-10, 10]).
-    ``PRESETS["paper"]`` restores the paper's values.
+    Defaults (``PRESETS["seed0"]``): the paper's mutation rate 0.3 (Section 5.3) and G07's
+    Cauchy cut 10, but Cauchy scale 3 (the paper's alpha, Section 4: 0.3) and initial weights
+    from U[-20, 20] (Section 5.3: [-10, 10]). The command line's default preset (``"tuned"``)
+    also cuts the Cauchy steps at 30 and evaluates the offspring first; ``PRESETS["paper"]``
+    restores the paper's values.
     """
 
     mutation_rate: float | Array = 0.3
@@ -351,9 +352,19 @@ class Cosyne:
 
 # Named configurations: static switches and hyperparameter overrides of the defaults.
 PAPER_HPARAMS = dict(cauchy_scale=0.3, init_range=10.0)
+# Beyond the paper (issue 13; README, "Tuning and held-out seeds"), tuned on runs 0-199 only and
+# better than "seed0" on every row on the held-out runs 10,000-10,199: the offspring evaluated
+# first, and Cauchy steps cut at 30 instead of 10. The command line's default.
+TUNED = dict(
+    switches=dict(loop="g07", stagnation="restart", order="offspring-first"),
+    hparams=dict(cauchy_cut=30.0),
+)
 PRESETS = {
-    # Measured best across the five rows (restart after 10 stagnant generations, wider search).
-    "default": dict(switches=dict(loop="g07", stagnation="restart"), hparams={}),
+    "default": TUNED,
+    "tuned": TUNED,
+    # The default before the held-out protocol, chosen on seed 0's runs (restart after 10
+    # stagnant generations, alpha 3, U[-20, 20]): the class defaults, G07's row order.
+    "seed0": dict(switches=dict(loop="g07", stagnation="restart"), hparams={}),
     # The paper's hyperparameters (Sections 4 and 5.3) in the G07 loop with a restart after 10: the
     # configuration of an independent reimplementation (docs/results.md).
     "paper": dict(switches=dict(loop="g07", stagnation="restart"), hparams=PAPER_HPARAMS),
@@ -365,12 +376,6 @@ PRESETS = {
     # The literal Algorithm 2: m networks per generation, offspring replace the worst.
     "algorithm2": dict(
         switches=dict(loop="algorithm2", stagnation="restart"), hparams=PAPER_HPARAMS
-    ),
-    # Beyond the paper (issue 13; README, "Tuning and held-out seeds"), tuned on runs 0-199 only:
-    # the offspring evaluated first, and Cauchy steps cut at 30 instead of 10.
-    "tuned": dict(
-        switches=dict(loop="g07", stagnation="restart", order="offspring-first"),
-        hparams=dict(cauchy_cut=30.0),
     ),
 }
 

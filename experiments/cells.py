@@ -84,7 +84,7 @@ class Cell:
     static: dict = dataclasses.field(default_factory=dict)
     traced: dict = dataclasses.field(default_factory=dict)
     damping_variant: str = "state"
-    preset: str = "default"  # cosyne.PRESETS: default, paper, g07, algorithm2
+    preset: str = "default"  # cosyne.PRESETS: default (= tuned), seed0, paper, g07, algorithm2
     verify: bool = True  # the float64 solver check (cosyne_jax.evaluation)
 
     def __post_init__(self):

@@ -94,8 +94,10 @@ def build(args):
             raise ValueError(
                 "--population-size is for evosax strategies; CoSyNE takes --subpop-size"
             )
-        switches, preset_hp = cosyne.preset(args.preset)
-        for name in ("loop", "stagnation", "permutation"):
+        # The default preset was tuned on the pole tasks; a gymnax task keeps the configuration
+        # its measurements used (docs/ecosystem.md).
+        switches, preset_hp = cosyne.preset("seed0" if args.preset == "default" else args.preset)
+        for name in ("loop", "stagnation", "permutation", "order", "mutation"):
             if getattr(args, name) is not None:
                 switches[name] = getattr(args, name)
         m = DEFAULT_SUBPOP if args.subpop_size is None else args.subpop_size

@@ -43,9 +43,9 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         "--preset",
         choices=tuple(cosyne.PRESETS),
         default="default",
-        help="CoSyNE configuration: default (measured best), paper (its hyperparameters), g07 "
-        "(the authors' code: burst), algorithm2 (the literal loop), tuned (beyond the paper: "
-        "offspring first, Cauchy cut 30; README); flags below override it",
+        help="CoSyNE configuration: default = tuned (beyond the paper: offspring first, Cauchy "
+        "cut 30; README), seed0 (the earlier default), paper (its hyperparameters), g07 (the "
+        "authors' code: burst), algorithm2 (the literal loop); flags below override it",
     )
     p.add_argument("--loop", choices=cosyne.LOOPS, help="CoSyNE's loop (default: from --preset)")
     p.add_argument("--stagnation", choices=cosyne.STAGNATION, help="default: from --preset")

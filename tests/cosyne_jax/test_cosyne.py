@@ -208,6 +208,9 @@ def test_presets():
         cosyne.preset("fast")
     switches, hp = cosyne.preset("tuned")
     assert switches["order"] == "offspring-first" and hp == {"cauchy_cut": 30.0}
+    assert cosyne.preset("default") == cosyne.preset("tuned")
+    switches, hp = cosyne.preset("seed0")
+    assert hp == {} and "order" not in switches  # the class defaults: G07's row order
 
 
 # Variants beyond the paper (issue 13) ------------------------------------------------------

@@ -200,7 +200,7 @@ def test_variant_switches_and_the_tuned_preset_reach_the_results_file(tmp_path):
     cfg = json.loads(out.read_text())["config"]
     assert cfg["strategy"]["order"] == "offspring-first"
     assert cfg["strategy"]["mutation"] == "self-adaptive"
-    assert cli.main([*args, "--task", "2b", "--preset", "tuned"]) == 0
+    assert cli.main([*args, "--task", "1a", "--preset", "tuned"]) == 0
     cfg = json.loads(out.read_text())["config"]
     assert cfg["strategy"]["order"] == "offspring-first"
     assert cfg["hparams"]["cauchy_scale"] == 3.0 and cfg["hparams"]["cauchy_cut"] == 30.0

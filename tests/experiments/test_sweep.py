@@ -59,8 +59,8 @@ def test_batch_physics_is_shared_unless_the_grid_varies_it():
 
 
 def test_plan_validates_before_tracing_and_groups_static_settings():
-    with pytest.raises(ValueError, match="unknown grid parameter 'mutation'"):
-        grid_lib.plan(BASE, {"mutation": [0.1]}, 4, 64)
+    with pytest.raises(ValueError, match="unknown grid parameter 'mutaton_rate'"):
+        grid_lib.plan(BASE, {"mutaton_rate": [0.1]}, 4, 64)
     with pytest.raises(ValueError, match=r"mutation_rate must lie in \[0, 1\]"):
         grid_lib.plan(BASE, {"mutation_rate": [0.5, 1.5]}, 4, 64)
     with pytest.raises(ValueError, match="short_pole_half_length needs a two-pole task"):
@@ -82,7 +82,8 @@ def test_rows_equal_solve_with_the_same_seeds(tmp_path):
     )
     strat, net, task = cells.build(BASE)
     for row in rows:
-        hp = strat.default_params().replace(mutation_rate=row["config"]["mutation_rate"])
+        # The cell's preset (the default) and the row's setting.
+        hp = cells.hyperparameters(strat, BASE, {"mutation_rate": row["config"]["mutation_rate"]})
         alone = solve.solve(
             solve.seed_keys(0, 3), strat, net, task, hparams=hp, max_evaluations=3000
         )
