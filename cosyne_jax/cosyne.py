@@ -67,6 +67,9 @@ class CosyneConfig:
         ``"offspring-first"`` (the offspring are evaluated first).
       mutation: ``"fixed"`` (one Cauchy scale, the paper's) or ``"self-adaptive"`` (a scale per
         weight entry, inherited and mutated with it).
+      grow_restarts: after each restart m doubles, at most this many times (IPOP-CMA-ES's
+        schedule, Auger & Hansen 2005); rows are allocated for the largest m, and the rows a
+        smaller m does not use are never evaluated. 0 (default): m stays.
     """
 
     num_weights: int
@@ -77,6 +80,7 @@ class CosyneConfig:
     permutation: str = "all"
     order: str = "survivors-first"
     mutation: str = "fixed"
+    grow_restarts: int = 0
 
     def __post_init__(self):
         checks.check_int("num_weights", self.num_weights, minimum=1)
@@ -86,14 +90,22 @@ class CosyneConfig:
         checks.check_choice("permutation", self.permutation, PERMUTATIONS)
         checks.check_choice("order", self.order, ORDERS)
         checks.check_choice("mutation", self.mutation, MUTATIONS)
+        checks.check_int("grow_restarts", self.grow_restarts, minimum=0, maximum=10)
+        if self.grow_restarts and self.stagnation != "restart":
+            raise ValueError("grow_restarts needs stagnation='restart' (it grows m at restarts)")
         if self.loop == "algorithm2" and self.num_offspring >= self.subpop_size:
             raise ValueError("subpop_size too small for the paper loop's replacement")
         operators.segment_tables(self.segments, self.num_weights)
 
     @property
+    def max_subpop_size(self) -> int:
+        """The largest m: m 2^grow_restarts."""
+        return self.subpop_size * 2**self.grow_restarts
+
+    @property
     def num_parents(self) -> int:
-        """nb = m // 4, the top quarter."""
-        return self.subpop_size // 4
+        """nb = m // 4, the top quarter (of the largest m)."""
+        return self.max_subpop_size // 4
 
     @property
     def num_offspring(self) -> int:
@@ -102,8 +114,12 @@ class CosyneConfig:
 
     @property
     def population_size(self) -> int:
-        """Rows per ``ask``: m + l (G07) or m (paper)."""
-        return self.subpop_size + (self.num_offspring if self.loop == "g07" else 0)
+        """Rows per ``ask`` (for the largest m): m + l (G07) or m (paper)."""
+        return self.max_subpop_size + (self.num_offspring if self.loop == "g07" else 0)
+
+    def rows_used(self, m):
+        """Rows a subpopulation size m (may be traced) evaluates: m + 2 (m // 4) (G07) or m."""
+        return m + 2 * (m // 4) if self.loop == "g07" else m
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,6 +182,7 @@ class CosyneState:
       generation: generations told so far.
       resets: population resets (bursts or restarts) so far.
       scales: (P, n) each entry's own Cauchy scale (``mutation="self-adaptive"``), else (P, 0).
+      subpop: () the current m (it grows at restarts with ``grow_restarts``).
     """
 
     population: Array
@@ -179,6 +196,7 @@ class CosyneState:
     generation: Array
     resets: Array
     scales: Array
+    subpop: Array
 
 
 jax.tree_util.register_dataclass(
@@ -233,6 +251,7 @@ class Cosyne:
             generation=jnp.array(0, jnp.int32),
             resets=jnp.array(0, jnp.int32),
             scales=self._fresh_scales(hparams, pop.dtype),
+            subpop=jnp.array(m, jnp.int32),
         )
 
     def _fresh_scales(self, hparams: CosyneParams, dtype) -> Array:
@@ -269,7 +288,7 @@ class Cosyne:
     ) -> CosyneState:
         cfg = self.config
         p, n, m = cfg.population_size, cfg.num_weights, cfg.subpop_size
-        nb, nl = cfg.num_parents, cfg.num_offspring
+        nb = cfg.num_parents
         key_cross, key_mut_mask, key_mut, key_reset, key_scale = jax.random.split(key, 5)
         fitness = jnp.asarray(fitness, jnp.float32)
         fitness = jnp.where(jnp.isnan(fitness) | ~state.evaluate, -jnp.inf, fitness)
@@ -286,30 +305,27 @@ class Cosyne:
         do_reset = (stagnant >= hparams.stagnation_gens) if cfg.stagnation != "none" else False
 
         # Recombination: sort (stable, best first), keep the best m, breed from the top quarter.
+        m_now = state.subpop if cfg.grow_restarts else m
         order = jnp.argsort(-fitness, stable=True)
         ranked, ranked_fit = population[order], fitness[order]
-        children = operators.crossover(key_cross, ranked[:nb], cfg.segments)
-        kept = m if cfg.loop == "g07" else m - nl  # survivors
-        rows = jnp.arange(p)
-        # The survivors' rows and the offspring's, in the order they will be evaluated.
-        first = cfg.order == "offspring-first"
-        join = lambda survivors, offspring: jnp.concatenate(
-            [offspring, survivors] if first else [survivors, offspring]
+        lay = self._layout(m_now)
+        children = operators.crossover(key_cross, ranked[:nb], cfg.segments, lay["parents"])
+        place = lambda survivors, offspring: jnp.where(
+            lay["survivor"][:, None],
+            survivors[lay["survivor_src"]],
+            jnp.where(lay["offspring"][:, None], offspring[lay["offspring_src"]], 0.0),
         )
-        new_pop = join(ranked[:kept], children)
-        new_fit = join(ranked_fit[:kept], jnp.full((nl,), -jnp.inf))
-        is_offspring = (rows < nl) if first else (rows >= kept)
-        is_parent = ((rows >= nl) & (rows < nl + nb)) if first else (rows < nb)
+        new_pop = place(ranked, children)
+        new_fit = jnp.where(lay["survivor"], ranked_fit[lay["survivor_src"]], -jnp.inf)
+        used = lay["survivor"] | lay["offspring"]
         # G07 mutates all but the parents, offspring included; Algorithm 2 the offspring only.
-        mutable = ~is_parent if cfg.loop == "g07" else is_offspring
-        has_fit = ~is_offspring
+        mutable = (used & ~lay["parent"]) if cfg.loop == "g07" else lay["offspring"]
+        has_fit = lay["survivor"]
         hit = mutable[:, None] & (jax.random.uniform(key_mut_mask, (p, n)) < hparams.mutation_rate)
         if cfg.mutation == "self-adaptive":
-            parents_scales = state.scales[order][:nb]
-            scales = join(
-                state.scales[order][:kept],
-                operators.crossover(key_cross, parents_scales, cfg.segments),
-            )
+            ranked_scales = state.scales[order]
+            kids = operators.crossover(key_cross, ranked_scales[:nb], cfg.segments, lay["parents"])
+            scales = jnp.where(used[:, None], place(ranked_scales, kids), hparams.cauchy_scale)
             factor = jnp.exp(hparams.scale_learning_rate * jax.random.normal(key_scale, (p, n)))
             scales = jnp.where(hit, jnp.clip(scales * factor, *SCALE_BOUNDS), scales)
         else:
@@ -332,6 +348,11 @@ class Cosyne:
                 scales = jnp.where(do_reset, hparams.cauchy_scale, scales)
             new_fit = jnp.where(do_reset, -jnp.inf, new_fit)
             has_fit = jnp.where(do_reset, False, has_fit)
+            if cfg.grow_restarts:
+                grown = jnp.minimum(2 * m_now, cfg.max_subpop_size)
+                m_next = jnp.where(do_reset, grown, m_now)
+                # After a restart every fresh row of the new size is evaluated.
+                used = jnp.where(do_reset, jnp.arange(p) < cfg.rows_used(grown), used)
             reset_best = jnp.where(do_reset, -jnp.inf, reset_best)
             stagnant = jnp.where(do_reset, 0, stagnant)
 
@@ -339,7 +360,7 @@ class Cosyne:
             population=new_pop,
             fitness=new_fit.astype(jnp.float32),
             has_fitness=has_fit,
-            evaluate=jnp.ones((p,), bool),
+            evaluate=used if cfg.grow_restarts else jnp.ones((p,), bool),
             best_weights=best_weights,
             best_fitness=best_fitness,
             reset_best=reset_best,
@@ -347,6 +368,30 @@ class Cosyne:
             generation=state.generation + 1,
             resets=state.resets + jnp.asarray(do_reset, jnp.int32),
             scales=scales if cfg.mutation == "self-adaptive" else state.scales,
+            subpop=(m_next if cfg.grow_restarts else state.subpop).astype(jnp.int32),
+        )
+
+    def _layout(self, m):
+        """Where the next generation's rows come from, for a subpopulation of size m (traced
+        with ``grow_restarts``): masks of the survivor, offspring and parent rows, the rank each
+        survivor row takes and the child each offspring row takes, and nb = m // 4."""
+        cfg = self.config
+        p = cfg.population_size
+        rows = jnp.arange(p)
+        nb = m // 4
+        nl = 2 * nb
+        kept = m if cfg.loop == "g07" else m - nl
+        # The rows in the order they will be evaluated: survivors then offspring (G07), or the
+        # offspring first.
+        survivors_at, offspring_at = (nl, 0) if cfg.order == "offspring-first" else (0, kept)
+        survivor = (rows >= survivors_at) & (rows < survivors_at + kept)
+        return dict(
+            survivor=survivor,
+            offspring=(rows >= offspring_at) & (rows < offspring_at + nl),
+            parent=survivor & (rows < survivors_at + nb),
+            survivor_src=jnp.clip(rows - survivors_at, 0, p - 1),
+            offspring_src=jnp.clip(rows - offspring_at, 0, cfg.num_offspring - 1),
+            parents=nb,
         )
 
 

@@ -80,7 +80,9 @@ def segment_tables(segments: tuple[tuple[int, int], ...], num_weights: int):
     return seg_id, offset, lengths
 
 
-def crossover(key: Array, parents: Array, segments: tuple[tuple[int, int], ...]) -> Array:
+def crossover(
+    key: Array, parents: Array, segments: tuple[tuple[int, int], ...], num_parents=None
+) -> Array:
     """G07's "1-point crossover per neuron": 2 children per parent, appended in order.
 
     Parent j (rows sorted best first, nb = len(parents)) mates with a parent drawn uniformly from
@@ -89,6 +91,9 @@ def crossover(key: Array, parents: Array, segments: tuple[tuple[int, int], ...])
     mate's from it on, child 2 the reverse. A one-weight segment is copied (child 1 from the
     parent, child 2 from the mate).
 
+    ``num_parents`` (may be traced, <= nb): only the first rows are parents (a subpopulation
+    that grows); parent 0 then mates within them, and the children of rows beyond are not used.
+
     Returns:
       children, shape (2 nb, n): rows [c1_0, c2_0, c1_1, c2_1, ...].
     """
@@ -96,7 +101,8 @@ def crossover(key: Array, parents: Array, segments: tuple[tuple[int, int], ...])
     seg_id, offset, lengths = segment_tables(segments, n)
     num_segs = len(segments)
     key_mate, key_cut = jax.random.split(key)
-    hi = jnp.maximum(jnp.arange(nb), 1).at[0].set(nb)  # rand(nb) for j = 0, else rand(j)
+    first_range = nb if num_parents is None else num_parents
+    hi = jnp.maximum(jnp.arange(nb), 1).at[0].set(first_range)  # rand(nb) for j = 0, else rand(j)
     u_mate = jax.random.uniform(key_mate, (nb, num_segs))
     mate = jnp.minimum(jnp.floor(u_mate * hi[:, None]).astype(jnp.int32), hi[:, None] - 1)
     span = jnp.maximum(jnp.asarray(lengths) - 1, 1)[None, :]

@@ -38,6 +38,7 @@ STATIC = {
     "permutation": "all",
     "order": "survivors-first",
     "mutation": "fixed",
+    "grow_restarts": 0,
     "population_size": None,  # evosax lambda: 4 + floor(3 ln n)
 }
 STATIC_CHOICES = {
@@ -57,9 +58,10 @@ COSYNE_STATIC = (
     "permutation",
     "order",
     "mutation",
+    "grow_restarts",
 )
 EVOSAX_STATIC = ("network", "population_size")
-INTEGER_SETTINGS = ("subpop_size", "population_size", "stagnation_gens")
+INTEGER_SETTINGS = ("subpop_size", "population_size", "stagnation_gens", "grow_restarts")
 MIN_SUBPOP, MIN_POPULATION = 4, 2
 # Physics constants: name -> (Params field, pole index or None for a scalar).
 PHYSICS = {
@@ -110,6 +112,8 @@ class Cell:
                 raise ValueError(f"setting {name!r} does not apply to method {self.method!r}")
             if name in STATIC_CHOICES:
                 checks.check_choice(name, value, STATIC_CHOICES[name])
+            elif name == "grow_restarts":
+                checks.check_int(name, value, minimum=0, maximum=10)
             else:
                 low = MIN_POPULATION if name == "population_size" else MIN_SUBPOP
                 checks.check_int(name, value, minimum=low, maximum=100_000)
@@ -268,6 +272,7 @@ def build(cell: Cell):
             permutation=cell.setting("permutation"),
             order=cell.setting("order"),
             mutation=cell.setting("mutation"),
+            grow_restarts=cell.setting("grow_restarts"),
         )
     else:
         strategy = evosax_adapter.make(

@@ -97,7 +97,7 @@ def build(args):
         # The default preset was tuned on the pole tasks; a gymnax task keeps the configuration
         # its measurements used (docs/ecosystem.md).
         switches, preset_hp = cosyne.preset("seed0" if args.preset == "default" else args.preset)
-        for name in ("loop", "stagnation", "permutation", "order", "mutation"):
+        for name in ("loop", "stagnation", "permutation", "order", "mutation", "grow_restarts"):
             if getattr(args, name) is not None:
                 switches[name] = getattr(args, name)
         m = DEFAULT_SUBPOP if args.subpop_size is None else args.subpop_size

@@ -57,6 +57,11 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
         "--mutation", choices=cosyne.MUTATIONS, help="one Cauchy scale, or one per weight entry"
     )
     p.add_argument(
+        "--grow-restarts",
+        type=int,
+        help="double m at each restart, at most K times (IPOP's schedule; default 0)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -174,6 +179,7 @@ def cell_from_args(args) -> cells.Cell:
         permutation=args.permutation,
         order=args.order,
         mutation=args.mutation,
+        grow_restarts=args.grow_restarts,
         population_size=args.population_size,
     )
     static = {k: v for k, v in static.items() if v is not None}

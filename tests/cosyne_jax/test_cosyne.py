@@ -300,3 +300,51 @@ def test_bad_variant_switches():
         strategy(mutation="adaptive")
     with pytest.raises(ValueError, match="scale_learning_rate"):
         strategy().default_params().replace(scale_learning_rate=-1.0)
+
+
+def _forced_restart(s, st, hp):
+    """One tell that restarts: the reference best is out of reach and patience is 1."""
+    st = cosyne.CosyneState(**{**st.__dict__, "reset_best": jnp.float32(1e9)})
+    p = s.population_size
+    return s.tell(jax.random.key(7), st, st.population, jnp.zeros(p), hp)
+
+
+def test_a_growing_subpopulation_doubles_at_each_restart_up_to_its_cap():
+    s = strategy(m=20, grow_restarts=1)
+    hp = s.default_params().replace(stagnation_gens=1)
+    assert s.population_size == 60  # rows for m = 40: 40 + 20
+    st = s.init(jax.random.key(0), hp)
+    assert int(st.subpop) == 20 and int(st.evaluate.sum()) == 20
+    # A generation without a restart: m = 20 as before, the rows of a larger m unused.
+    fit = jnp.where(st.evaluate, jnp.arange(60.0), -jnp.inf)
+    st = s.tell(jax.random.key(1), st, st.population, fit, hp.replace(stagnation_gens=99))
+    np.testing.assert_array_equal(np.asarray(st.evaluate), np.arange(60) < 30)
+    np.testing.assert_array_equal(np.asarray(st.has_fitness), np.arange(60) < 20)
+    pop, asked = s.ask(jax.random.key(2), st, hp)
+    np.testing.assert_array_equal(np.asarray(pop[30:]), np.asarray(st.population[30:]))
+    # Restarts: m doubles once, then stays at the cap; every fresh row of the new size runs.
+    st = _forced_restart(s, asked, hp)
+    assert int(st.resets) == 1 and int(st.subpop) == 40 and int(st.evaluate.sum()) == 60
+    st = _forced_restart(s, st, hp)
+    assert int(st.subpop) == 40 and int(st.evaluate.sum()) == 60
+
+
+def test_a_grown_subpopulation_keeps_its_best_m_and_breeds_its_top_quarter():
+    s = strategy(m=20, grow_restarts=1, order="offspring-first")
+    hp = s.default_params().replace(mutation_rate=0.0)
+    st = s.init(jax.random.key(0), hp)
+    st = cosyne.CosyneState(**{**st.__dict__, "subpop": jnp.int32(40)})
+    st = cosyne.CosyneState(**{**st.__dict__, "evaluate": jnp.ones(60, bool)})
+    fit = jax.random.permutation(jax.random.key(5), 60).astype(jnp.float32)
+    new = s.tell(jax.random.key(1), st, st.population, fit, hp)
+    ranked = np.asarray(st.population)[np.argsort(-np.asarray(fit), kind="stable")]
+    np.testing.assert_array_equal(np.asarray(new.population[20:60]), ranked[:40])
+    kids = np.asarray(new.population[:20])
+    for k in kids:  # children of the top quarter, nb = 10
+        assert all(np.any(ranked[:10, i] == k[i]) for i in range(12))
+    assert int(new.evaluate.sum()) == 60 and int(new.has_fitness.sum()) == 40
+
+
+def test_growth_needs_restarts():
+    with pytest.raises(ValueError, match="grow_restarts needs stagnation='restart'"):
+        strategy(grow_restarts=1, stagnation="burst")

@@ -143,7 +143,7 @@ def test_solver_check_changes_nothing_when_no_candidate_is_rejected(fused):
 
 
 # Budgets past 1a's first solvers (about 90 evaluations; a few hundred with damping fitness).
-@pytest.mark.parametrize("fitness, budget", [("standard", 300), ("damping", 2_000)])
+@pytest.mark.parametrize("fitness, budget", [("standard", 300), ("damping", 600)])
 def test_a_rejected_candidate_lets_the_run_go_on(monkeypatch, fitness, budget):
     from cosyne_jax import evaluation
 

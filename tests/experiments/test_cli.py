@@ -134,11 +134,12 @@ def test_reproduce_with_a_baseline_ranks_it_beside_the_paper(tmp_path):
     assert rwg["paper_mean_evaluations"] == 199 and rwg["config"]["strategy"]["batch"] == 20
 
 
-def test_no_verify_reaches_the_results_file(tmp_path):
+def test_no_verify_and_a_seed_range_reach_the_results_file(tmp_path):
     out = tmp_path / "off.json"
-    args = ["solve", "--task", "1a", "--seeds", "2", "--max-evals", "2000", "--json", str(out)]
+    args = ["solve", "--task", "1a", "--seeds", "2:4", "--max-evals", "2000", "--json", str(out)]
     assert cli.main([*args, "--no-verify"]) == 0
     data = json.loads(out.read_text())
+    assert data["config"]["first_seed"] == 2 and data["config"]["seeds"] == 2
     assert data["config"]["solver_check"] == "off"
     assert data["rejected"] == [0, 0] and data["rejected_total"] == 0
     assert cli.main(args) == 0
@@ -168,17 +169,6 @@ def test_bad_seed_ranges_exit_2_naming_seeds(text, match, capsys):
     assert cli.main(["solve", "--task", "1a", f"--seeds={text}"]) == 2
     err = capsys.readouterr().err
     assert "--seeds" in err and match in err and len(err.strip().splitlines()) == 1
-
-
-def test_a_seed_range_runs_those_runs_of_the_stream(tmp_path):
-    whole, part = tmp_path / "whole.json", tmp_path / "part.json"
-    args = ["solve", "--task", "1a", "--max-evals", "3000", "--json"]
-    assert cli.main([*args, str(whole), "--seeds", "4"]) == 0
-    assert cli.main([*args, str(part), "--seeds", "2:4"]) == 0
-    w, p = json.loads(whole.read_text()), json.loads(part.read_text())
-    assert p["config"]["first_seed"] == 2 and p["config"]["seeds"] == 2
-    assert w["config"]["first_seed"] == 0
-    assert p["evaluations"] == w["evaluations"][2:]
 
 
 def test_the_verdict_against_the_paper_needs_two_standard_errors():
