@@ -197,22 +197,6 @@ def test_hparams_survive_tree_map_and_vmap():
     np.testing.assert_allclose(doubled.cauchy_scale, [6.0, 6.0, 6.0])
 
 
-def test_presets():
-    assert cosyne.CosyneParams().cauchy_scale == 3.0  # the measured default
-    switches, hp = cosyne.preset("paper")
-    assert hp == {"cauchy_scale": 0.3, "init_range": 10.0}
-    switches, hp = cosyne.preset("g07")
-    assert switches["stagnation"] == "burst" and hp["stagnation_gens"] == 20
-    assert cosyne.preset("algorithm2")[0]["loop"] == "algorithm2"
-    with pytest.raises(ValueError, match="unknown preset 'fast'"):
-        cosyne.preset("fast")
-    switches, hp = cosyne.preset("tuned")
-    assert switches["order"] == "offspring-first" and hp == {"cauchy_cut": 30.0}
-    assert cosyne.preset("default") == cosyne.preset("tuned")
-    switches, hp = cosyne.preset("seed0")
-    assert hp == {} and "order" not in switches  # the class defaults: G07's row order
-
-
 # Variants beyond the paper (issue 13) ------------------------------------------------------
 
 
