@@ -318,7 +318,8 @@ class Cosyne:
         )
         new_pop = place(ranked, children)
         new_fit = jnp.where(lay["survivor"], ranked_fit[lay["survivor_src"]], -jnp.inf)
-        used = lay["survivor"] | lay["offspring"]
+        used = lay["survivor"] | lay["offspring"]  # every row unless m can grow
+        m_next = m_now
         # G07 mutates all but the parents, offspring included; Algorithm 2 the offspring only.
         mutable = (used & ~lay["parent"]) if cfg.loop == "g07" else lay["offspring"]
         has_fit = lay["survivor"]
@@ -361,7 +362,7 @@ class Cosyne:
             population=new_pop,
             fitness=new_fit.astype(jnp.float32),
             has_fitness=has_fit,
-            evaluate=used if cfg.grow_restarts else jnp.ones((p,), bool),
+            evaluate=used,
             best_weights=best_weights,
             best_fitness=best_fitness,
             reset_best=reset_best,
@@ -369,7 +370,7 @@ class Cosyne:
             generation=state.generation + 1,
             resets=state.resets + jnp.asarray(do_reset, jnp.int32),
             scales=scales if cfg.mutation == "self-adaptive" else state.scales,
-            subpop=(m_next if cfg.grow_restarts else state.subpop).astype(jnp.int32),
+            subpop=jnp.asarray(m_next, jnp.int32),
         )
 
     def _layout(self, m):

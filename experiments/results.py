@@ -41,13 +41,14 @@ def summarize(evals, solved) -> dict:
     """Paper-style statistics of one cell, with ERT (COCO: all evaluations / successes)."""
     evals, solved = np.asarray(evals), np.asarray(solved, bool)
     ok = evals[solved]
+    sd = float(evals.std(ddof=1)) if evals.size > 1 else 0.0
     return dict(
         mean_evaluations=float(evals.mean()),
         mean_evaluations_solved=float(ok.mean()) if ok.size else None,
         median_evaluations=float(np.median(evals)),
-        sd_evaluations=float(evals.std(ddof=1)) if evals.size > 1 else 0.0,
+        sd_evaluations=sd,
         # The standard error of the mean: a difference within two of them is not a difference.
-        se_evaluations=float(evals.std(ddof=1) / np.sqrt(evals.size)) if evals.size > 1 else 0.0,
+        se_evaluations=sd / float(np.sqrt(evals.size)),
         max_evaluations=int(evals.max()),
         solved_count=int(solved.sum()),
         runs=int(evals.size),

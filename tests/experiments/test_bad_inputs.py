@@ -388,42 +388,27 @@ def test_results_record_precision(finished_reproduction, finished_sweep):
     assert json.loads((finished_sweep / "sweep.json").read_text())["spec"]["precision"] == "float32"
 
 
-def test_reproduce_resume_refuses_a_float64_cell(
-    finished_reproduction, tmp_path, capsys, no_compute
+@pytest.mark.parametrize(
+    "field, saved, changed, fragment",
+    [
+        ("precision", "float32", "float64", "precision"),
+        ("solver_check", "float64 alone", "off", "solver check"),
+        ("first_seed", 0, 100, "other seeds"),
+    ],
+    ids=["float64-cell", "without-solver-check", "another-seed-range"],
+)
+def test_reproduce_resume_refuses_a_cell_made_otherwise(
+    finished_reproduction, tmp_path, capsys, no_compute, field, saved, changed, fragment
 ):
     r = tmp_path / "R"
     shutil.copytree(finished_reproduction, r)
     cell = r / "cells" / "1a__cosyne.json"
     data = json.loads(cell.read_text())
-    data["config"]["precision"] = "float64"
+    value = data["config"][field]
+    assert value.startswith(saved) if isinstance(saved, str) else value == saved
+    data["config"][field] = changed
     cell.write_text(json.dumps(data, indent=2))
-    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "precision")
-
-
-def test_reproduce_resume_refuses_a_cell_made_without_the_solver_check(
-    finished_reproduction, tmp_path, capsys, no_compute
-):
-    r = tmp_path / "R"
-    shutil.copytree(finished_reproduction, r)
-    cell = r / "cells" / "1a__cosyne.json"
-    data = json.loads(cell.read_text())
-    assert data["config"]["solver_check"].startswith("float64 alone")
-    data["config"]["solver_check"] = "off"
-    cell.write_text(json.dumps(data, indent=2))
-    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "solver check")
-
-
-def test_reproduce_resume_refuses_cells_of_another_seed_range(
-    finished_reproduction, tmp_path, capsys, no_compute
-):
-    r = tmp_path / "R"
-    shutil.copytree(finished_reproduction, r)
-    cell = r / "cells" / "1a__cosyne.json"
-    data = json.loads(cell.read_text())
-    assert data["config"]["first_seed"] == 0
-    data["config"]["first_seed"] = 100
-    cell.write_text(json.dumps(data, indent=2))
-    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "other seeds")
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, fragment)
 
 
 # 7. Flags that do not apply ------------------------------------------------------------------
