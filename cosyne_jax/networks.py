@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import checks
+from physics import checks, fixed_order
 from physics.tasks import Task
 
 Array = jax.Array
@@ -62,7 +62,7 @@ class SingleLayer:
         return {"input_output": w.reshape(1, self.num_inputs)}
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
-        return carry, jax.nn.sigmoid(jnp.dot(weights, obs.astype(weights.dtype)))
+        return carry, jax.nn.sigmoid(fixed_order.dot(weights, obs.astype(weights.dtype)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,8 +110,8 @@ class FeedForward:
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         w_in, v, b = self._split(weights, jnp)
-        h = jax.nn.sigmoid(w_in @ obs.astype(weights.dtype))
-        return carry, jax.nn.sigmoid(jnp.dot(v, h) + jnp.sum(b))
+        h = jax.nn.sigmoid(fixed_order.matvec(w_in, obs.astype(weights.dtype)))
+        return carry, jax.nn.sigmoid(fixed_order.dot(v, h) + fixed_order.total(b))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,10 +154,10 @@ class FullyRecurrent:
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         w_in, w_rec = self._split(weights)
-        drive = w_in @ obs.astype(weights.dtype)
+        drive = fixed_order.matvec(w_in, obs.astype(weights.dtype))
         a = carry.astype(weights.dtype)
         for _ in range(self.relax):
-            a = jax.nn.sigmoid(drive + w_rec @ a)
+            a = jax.nn.sigmoid(drive + fixed_order.matvec(w_rec, a))
         return a.astype(carry.dtype), a[0]
 
 

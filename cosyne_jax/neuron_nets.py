@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import networks
-from physics import checks
+from physics import checks, fixed_order
 
 Array = jax.Array
 
@@ -88,8 +88,9 @@ class NeuronFeedForward(_Masked):
 
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         genes, mask = self.split(weights)
-        h = jax.nn.sigmoid(genes[:, : self.num_inputs] @ obs.astype(weights.dtype)) * mask
-        return carry, jax.nn.sigmoid(jnp.dot(genes[:, self.num_inputs], h))
+        drive = fixed_order.matvec(genes[:, : self.num_inputs], obs.astype(weights.dtype))
+        h = jax.nn.sigmoid(drive) * mask
+        return carry, jax.nn.sigmoid(fixed_order.dot(genes[:, self.num_inputs], h))
 
     def compact(self, weights) -> tuple[networks.FeedForward, np.ndarray]:
         """The plain network of the active units (same gene layout, no output bias)."""
@@ -122,10 +123,10 @@ class NeuronRecurrent(_Masked):
     def apply(self, weights: Array, carry: Array, obs: Array) -> tuple[Array, Array]:
         genes, mask = self.split(weights)
         w_in, w_rec = genes[:, : self.num_inputs], genes[:, self.num_inputs :]
-        drive = w_in @ obs.astype(weights.dtype)
+        drive = fixed_order.matvec(w_in, obs.astype(weights.dtype))
         a = carry.astype(weights.dtype)
         for _ in range(self.relax):
-            a = jax.nn.sigmoid(drive + w_rec @ a) * mask
+            a = jax.nn.sigmoid(drive + fixed_order.matvec(w_rec, a)) * mask
         return a.astype(carry.dtype), a[jnp.argmax(mask > 0.5)]
 
     def compact(self, weights) -> tuple[networks.FullyRecurrent, np.ndarray]:

@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import cartpole, checks, compaction
+from physics import cartpole, checks, compaction, fixed_order
 from physics.tasks import SOLVE_STEPS, Task
 
 Array = jax.Array
@@ -166,9 +166,9 @@ def _lane_step(policy, task, config, shared_params, lane, _):
     out["carry"] = jax.tree.map(lambda a, b: jnp.where(advance, a, b), new_carry, carry)
     if config.jiggle != "none":
         if config.jiggle == "state":
-            term, record = jnp.sum(jnp.abs(nxt[:4])), advance
+            term, record = fixed_order.total(jnp.abs(nxt[:4])), advance
         else:
-            term, record = jnp.sum(jnp.abs(obs[:4])), live
+            term, record = fixed_order.total(jnp.abs(obs[:4])), live
         slot = lane["recorded"] % JIGGLE_WINDOW
         buf = lane["window"]
         out["window"] = buf.at[slot].set(jnp.where(record, term.astype(buf.dtype), buf[slot]))
@@ -272,7 +272,7 @@ def run(
 
     lanes = compaction.run_to_end(chunk, lanes, batch, config)
     if config.jiggle != "none":
-        jiggle, recorded = jnp.sum(lanes["window"], axis=-1), lanes["recorded"]
+        jiggle, recorded = fixed_order.total(lanes["window"]), lanes["recorded"]
     else:
         jiggle, recorded = jnp.zeros((batch,), float_dtype), jnp.zeros((batch,), jnp.int32)
     return EpisodeStats(lanes["balanced"], lanes["failed"], jiggle, recorded)

@@ -1,30 +1,46 @@
-"""One XLA CPU setting that halves the cost of an episode step: compile small loops whole.
+"""Two XLA CPU settings: compile small loops whole, and emit no fused multiply-adds.
 
-XLA's CPU runtime runs a loop body as a sequence of separately dispatched kernels, about 50 for
-one control step of the two-pole cart (two RK4 steps of four derivatives each, the network, the
-bounds test). With a few lanes that dispatch, not the arithmetic, is the cost. XLA compiles a
-``while`` loop whose buffers total less than ``xla_cpu_small_while_loop_byte_threshold`` bytes
-into one function instead; the default threshold leaves the episode's chunk loop out. Raising it
-to 100 kB takes in the chunk loop of a group of lanes (``physics.episode``, "groups") and nothing
-that is large: a lone cart's step goes from about 1.0 to 0.5 us
-(``python benchmarks/physics_throughput.py``), a 2b solve's run time about halves.
+1. **Small loops whole.** XLA's CPU runtime runs a loop body as a sequence of separately
+   dispatched kernels, about 50 for one control step of the two-pole cart (two RK4 steps of four
+   derivatives each, the network, the bounds test). With a few lanes that dispatch, not the
+   arithmetic, is the cost. XLA compiles a ``while`` loop whose buffers total less than
+   ``xla_cpu_small_while_loop_byte_threshold`` bytes into one function instead; the default
+   threshold leaves the episode's chunk loop out. Raising it to 100 kB takes in the chunk loop of
+   a group of lanes (``physics.episode``, "groups") and nothing that is large: a lone cart's step
+   goes from about 1.0 to 0.5 us (``python benchmarks/physics_throughput.py``), a 2b solve's run
+   time about halves.
+2. **A lane computes the same numbers whatever runs beside it.** On an x86 CPU with FMA
+   (AVX2 and later) LLVM contracts ``a * b + c`` into one fused multiply-add where it vectorises a
+   loop and not in the loop's scalar remainder, so the same episode rounded differently in a group
+   of 16 lanes, of 4 or alone, and a run's evaluation count depended on which runs shared its
+   batch (measured: 1,024 near-solver 2b networks over 20,000 steps, 150 of them ended at another
+   step when regrouped or permuted, float32 and float64 alike). Capping XLA's instruction set at
+   AVX (``xla_cpu_max_isa=AVX``: 8-wide float32 vectors, no FMA) removes it: the same 1,024 lanes
+   permuted, thinned to every third or cut to the first 300 end at the same step, bit for bit.
+   It costs nothing measurable here (``benchmarks/physics_throughput.py``: within +-10 % at every
+   batch; a 2b solve of 50 seeds takes the same time). This is what lets a sweep or a solve be
+   split over devices and hosts with the same numbers (``cosyne_jax.devices``). Only on x86-64;
+   elsewhere the setting is not made.
 
 XLA reads ``XLA_FLAGS`` once, when JAX starts its CPU backend, so this must run before the first
 JAX computation: ``import physics`` (and so ``import cosyne_jax``) calls :func:`apply` at import.
-Set ``COSYNE_JAX_XLA_TUNING=off`` to leave ``XLA_FLAGS`` alone; a value the user gave for the
-threshold is never changed. :func:`in_effect` says whether the setting holds in this process
-(``physics.episode`` picks its CPU compaction by it). The setting changes how XLA emits code, not
-what it computes: float32 results can differ in the last bits from a run without it.
+Set ``COSYNE_JAX_XLA_TUNING=off`` to leave ``XLA_FLAGS`` alone; a value the user gave for either
+setting is never changed. :func:`in_effect` says whether the settings hold in this process
+(``physics.episode`` picks its CPU compaction by it). They change how XLA emits code, not what it
+computes: float32 results differ in the last bits from a run without them.
 """
 
 from __future__ import annotations
 
 import os
+import platform
 import sys
 
 OPTION = "xla_cpu_small_while_loop_byte_threshold"
 THRESHOLD = 100_000  # bytes
 _EXTRA = "--xla_backend_extra_options="
+ISA_FLAG = "--xla_cpu_max_isa"
+ISA = "AVX"  # the widest x86 level without FMA
 _state = {"in_effect": False}
 
 
@@ -45,6 +61,16 @@ def with_threshold(flags: str, threshold: int = THRESHOLD) -> str:
     return " ".join([*tokens, f"{_EXTRA}{OPTION}={threshold}"])
 
 
+def with_isa_cap(flags: str, machine: str | None = None) -> str:
+    """``flags`` with ``--xla_cpu_max_isa=AVX`` added on x86-64, unless a cap is set already."""
+    machine = platform.machine() if machine is None else machine
+    if machine.lower() not in ("x86_64", "amd64"):
+        return flags
+    if any(t.split("=", 1)[0] == ISA_FLAG for t in flags.split()):
+        return flags
+    return " ".join([*flags.split(), f"{ISA_FLAG}={ISA}"])
+
+
 def _backend_started() -> bool:
     # JAX keeps its started backends in a private dict; if that ever moves, assume not started.
     bridge = sys.modules.get("jax._src.xla_bridge")
@@ -60,7 +86,7 @@ def _threshold_set(flags: str) -> bool:
 
 
 def apply() -> bool:
-    """Add the threshold to ``os.environ["XLA_FLAGS"]`` if JAX's backend has not started yet.
+    """Add both settings to ``os.environ["XLA_FLAGS"]`` if JAX's backend has not started yet.
 
     Returns :func:`in_effect`. Does nothing when ``COSYNE_JAX_XLA_TUNING=off`` or when a JAX
     computation already ran in this process (XLA has read its flags by then).
@@ -70,7 +96,8 @@ def apply() -> bool:
     elif _backend_started():
         _state["in_effect"] = _state["in_effect"] or _threshold_set(os.environ.get("XLA_FLAGS", ""))
     else:
-        os.environ["XLA_FLAGS"] = with_threshold(os.environ.get("XLA_FLAGS", ""))
+        flags = with_threshold(os.environ.get("XLA_FLAGS", ""))
+        os.environ["XLA_FLAGS"] = with_isa_cap(flags)
         _state["in_effect"] = True
     return _state["in_effect"]
 

@@ -109,10 +109,9 @@ def test_jit_equals_nojit_and_vmap_matches_loop():
     eager = episode.run(linear, w, carry, task, params, cfg)
     jitted = jax.jit(lambda w: episode.run(linear, w, carry, task, params, cfg))(w)
     chex.assert_trees_all_equal(eager, jitted)
-    single = [
-        int(episode.run(linear, w[i : i + 1], carry[:1], task, params, cfg).balanced[0])
-        for i in range(12)
-    ]
+    # The loop runs one lane at a time, compiled once (the eager run above is the slow part).
+    one = jax.jit(lambda w1: episode.run(linear, w1, carry[:1], task, params, cfg).balanced[0])
+    single = [int(one(w[i : i + 1])) for i in range(12)]
     assert single == np.asarray(eager.balanced).tolist()
 
 
