@@ -9,7 +9,8 @@ checkpoints) with identical results (``run_chunks``, shared with the experiment 
 
 The pieces, for callers that compile ahead or checkpoint (``experiments``): a static
 ``SolveSpec``, ``prepare(keys, spec, ...) -> Prepared`` (validated inputs and a fresh carry),
-``run_jit(spec, carry, hparams, params, budget, generation_limit)`` and ``result(carry)``.
+``run_jit(spec, carry, hparams, params, budget, generation_limit)`` (or ``program(spec, params)``,
+which splits the runs over ``spec.devices`` devices: ``cosyne_jax.devices``) and ``result(carry)``.
 
 Evaluation counting (Section 5.3; docs/conventions.md): every episode counts, and a run stops at
 the first solver in evaluation order within its generation (``cosyne_jax.evaluation``).
@@ -25,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from cosyne_jax import devices as devices_lib
 from cosyne_jax import evaluation, networks
 from physics import cartpole, checks, episode, gymnax_task
 from physics import fitness as fitness_lib
@@ -50,6 +52,7 @@ class SolveSpec:
       verify: check each candidate solver before the run counts as solved: on a pole task, it
         must balance 100,000 steps again alone in float64 (``cosyne_jax.evaluation``); on a
         gymnax task, average the target over the task's ``verify_episodes`` fresh episodes.
+      devices: split the runs over this many devices (``cosyne_jax.devices``; same numbers).
     """
 
     strategy: Any
@@ -59,11 +62,13 @@ class SolveSpec:
     damping_variant: str = "state"
     episode_chunk: int = 64
     verify: bool = True
+    devices: int = 1
 
     def __post_init__(self):
         checks.check_choice("fitness", self.fitness, FITNESSES)
         checks.check_choice("damping variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)
         checks.check_int("episode_chunk", self.episode_chunk, minimum=1)
+        checks.check_int("devices", self.devices, minimum=1, maximum=devices_lib.MAX_DEVICES)
         if not isinstance(self.verify, bool):
             raise TypeError(f"verify must be True or False, got {self.verify!r}")
         if self.is_env and self.fitness != "standard":
@@ -247,6 +252,29 @@ init_jit = jax.jit(_init, static_argnums=0)
 run_jit = jax.jit(_run, static_argnums=0)
 
 
+@dataclasses.dataclass(frozen=True)
+class _OnOneDevice:
+    spec: SolveSpec
+
+    def __call__(self, *args):
+        return run_jit(self.spec, *args)
+
+    def lower(self, *args):
+        return run_jit.lower(self.spec, *args)
+
+
+def program(spec: SolveSpec, params):
+    """``run(carry, hparams, params, budget, limit)``, jitted (``.lower`` compiles it ahead).
+
+    ``run_jit`` bound to ``spec`` on one device; with ``spec.devices`` > 1 its runs are split
+    over that many devices (``cosyne_jax.devices``), with the same results.
+    """
+    if spec.devices == 1:
+        return _OnOneDevice(spec)
+    one = _OnOneDevice(dataclasses.replace(spec, devices=1))
+    return devices_lib.Split(one, spec.devices, devices_lib.shares_params(params, spec.is_env))
+
+
 def result(carry: SolveCarry) -> SolveResult:
     """Per-seed results from a run's carry."""
     states = carry.states
@@ -311,6 +339,7 @@ def prepare(
     """
     if not isinstance(spec, SolveSpec):
         raise TypeError(f"spec must be a SolveSpec, got {type(spec).__name__}")
+    devices_lib.check_count(spec.devices)
     checks.check_int("max_evaluations", max_evaluations, minimum=1, maximum=2**31 - 2)
     keys = jnp.asarray(keys)
     if not jnp.issubdtype(keys.dtype, jax.dtypes.prng_key) or keys.ndim != 1:
@@ -372,6 +401,7 @@ def solve(
     episode_chunk: int = 64,
     active=None,
     verify: bool = True,
+    devices: int = 1,
 ) -> SolveResult:
     """Run a strategy on a pole-balancing task until each seed solves it or spends its budget.
 
@@ -390,15 +420,22 @@ def solve(
       episode_chunk: control steps per scan chunk between live-lane checks.
       active: bool (S,); False marks padding seeds that do not run.
       verify: check each candidate solver alone in float64 first (``SolveSpec.verify``).
+      devices: split the runs over this many devices (``cosyne_jax.devices``); the results
+        are the same.
     """
-    spec = SolveSpec(strategy, network, task, fitness, damping_variant, episode_chunk, verify)
+    spec = SolveSpec(
+        strategy, network, task, fitness, damping_variant, episode_chunk, verify, devices
+    )
     run = prepare(
         keys, spec, max_evaluations=max_evaluations, hparams=hparams, params=params, active=active
     )
     _, hparams, params, budget = run.args
+    fn = program(spec, params)
+    if devices > 1:  # every device's copy compiled at once, not one after another
+        fn = fn.lower(*run.args, jnp.int32(0)).compile()
     if chunk_generations is None:
-        carry = run_jit(spec, *run.args, jnp.int32(GEN_LIMIT))
+        carry = fn(*run.args, jnp.int32(GEN_LIMIT))
     else:
-        advance = lambda c, limit: run_jit(spec, c, hparams, params, budget, limit)
+        advance = lambda c, limit: fn(c, hparams, params, budget, limit)
         carry = run_chunks(advance, run.carry, chunk_generations, progress)
     return result(carry)

@@ -7,6 +7,7 @@ with exit code 2, before anything is computed or written.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from experiments.commands import (
@@ -18,6 +19,9 @@ from experiments.commands import (
     solve,
     sweep,
 )
+
+# What a failed exchange between processes raises (jax.errors.JaxRuntimeError; older: Xla...).
+RUNTIME_ERRORS = ("JaxRuntimeError", "XlaRuntimeError")
 
 COMMANDS = {
     "physics-demo": (physics_demo, "a linear regulator balancing two poles (task 2a)"),
@@ -51,6 +55,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
+        from experiments import hosts
+
+        # Before anything computes: the CPU's device count is fixed when JAX starts.
+        if hosts.requested(args):
+            hosts.check(args)
+            hosts.start(args)
+            if not hosts.leader():  # process 0 speaks for the run
+                sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - for the process's life
+        elif getattr(args, "devices", 1) != 1:
+            from cosyne_jax import devices
+
+            devices.use_host_devices(args.devices)
         if args.check is not None:
             args.check(args)
         from experiments import execute
@@ -64,6 +80,22 @@ def main(argv: list[str] | None = None) -> int:
         # A disk that fills or a folder that turns read-only mid-run: one line, not a trace.
         print(f"cosyne-jax {args.command}: error writing results: {err}", file=sys.stderr)
         return 2
+    except Exception as err:
+        from experiments import hosts
+
+        if not (hosts.requested(args) and type(err).__name__ in RUNTIME_ERRORS):
+            raise
+        # Another process died: gloo and the coordination service fail here. Say so in one
+        # line and leave at once (JAX's shutdown would abort with a stack dump).
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        print(
+            f"cosyne-jax {args.command}: error: a process of the run stopped ({first}); what "
+            "process 0 wrote stays in --out: start every process again with --resume",
+            file=sys.stderr,
+            flush=True,
+        )
+        sys.stdout.flush()
+        os._exit(1)
 
 
 if __name__ == "__main__":

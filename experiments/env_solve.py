@@ -168,7 +168,7 @@ def _run(args) -> int:
         f"{args.seeds} seeds, budget {args.max_evals:,} evaluations",
         flush=True,
     )
-    spec = solve.SolveSpec(strategy, net, task)
+    spec = solve.SolveSpec(strategy, net, task, devices=args.devices)
     prepared = solve.prepare(
         solve.seed_keys(args.seed, args.seeds, args.first_seed),
         spec,

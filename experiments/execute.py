@@ -31,7 +31,8 @@ def _signature(x):
 
 
 def compiled(prepared: solve.Prepared):
-    """(executable, compile seconds) of ``run_jit`` for these shapes, compiled once per process.
+    """(executable, compile seconds) of the solve's program (``solve.program``) for these
+    shapes, compiled once per process.
 
     A sweep's batches of one group share it, and ``reproduce`` compiles the next cells on a
     second thread while the current one runs; a caller that asks for an executable another
@@ -49,7 +50,8 @@ def compiled(prepared: solve.Prepared):
     if owner:
         t0 = time.perf_counter()
         try:
-            exe = solve.run_jit.lower(prepared.spec, *prepared.args, jnp.int32(0)).compile()
+            fn = solve.program(prepared.spec, prepared.params)
+            exe = fn.lower(*prepared.args, jnp.int32(0)).compile()
         except BaseException as err:
             with _LOCK:
                 del _COMPILED[key]

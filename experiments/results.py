@@ -123,10 +123,18 @@ def describe_config(
     )
 
 
-def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0):
+def _prepare(
+    cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0, devices: int = 1
+):
     strategy, net, task, hp, params = cells.inputs(cell)
     spec = solve.SolveSpec(
-        strategy, net, task, cell.fitness, cell.damping_variant, verify=cell.verify
+        strategy,
+        net,
+        task,
+        cell.fitness,
+        cell.damping_variant,
+        verify=cell.verify,
+        devices=devices,
     )
     prepared = solve.prepare(
         solve.seed_keys(seed, seeds, first),
@@ -138,9 +146,11 @@ def _prepare(cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int
     return prepared, (strategy, net, task, hp, params)
 
 
-def precompile(cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0) -> float:
+def precompile(
+    cell: cells.Cell, seeds: int, seed: int, max_evals: int, first: int = 0, devices: int = 1
+) -> float:
     """Compile a cell's program without running it (reproduce does this one cell ahead)."""
-    prepared = _prepare(cell, seeds, seed, max_evals, first)[0]
+    prepared = _prepare(cell, seeds, seed, max_evals, first, devices)[0]
     return execute(prepared, compile_only=True).compile_s
 
 
@@ -172,11 +182,12 @@ def run_cell(
     progress_every: int = 20,
     log: Callable[[str], None] = print,
     first: int = 0,
+    devices: int = 1,
 ):
-    """Run one cell over runs ``first`` to ``first + seeds - 1`` of base seed ``seed``; returns
-    (results dict, SolveResult, net, task)."""
+    """Run one cell over runs ``first`` to ``first + seeds - 1`` of base seed ``seed``, split
+    over ``devices`` devices (same numbers); returns (results dict, SolveResult, net, task)."""
     curve, report = progress_reporter(seeds, log)
-    prepared, inputs = _prepare(cell, seeds, seed, max_evals, first)
+    prepared, inputs = _prepare(cell, seeds, seed, max_evals, first, devices)
     net, task = inputs[1], inputs[2]
     run = execute(prepared, chunk_generations=progress_every, on_chunk=report)
     res = jax.device_get(solve.result(run.carry))

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import solve
-from experiments import cells, checkpoint, results
+from experiments import cells, checkpoint, hosts, results
 from experiments.execute import execute
 from experiments.grid import Plan, cell_for, plan
 from experiments.io import read_json, versions, write_json_atomic, write_text_atomic
@@ -137,37 +137,58 @@ def run(
     batch_runs: int = 1024,
     checkpoint_every: int = 20,
     log: Callable[[str], None] = print,
+    devices: int = 1,
 ) -> list[dict]:
-    """Run (or finish) a sweep; returns one row per configuration, in grid order."""
+    """Run (or finish) a sweep; returns one row per configuration, in grid order.
+
+    ``devices`` splits each batch's runs over that many devices (``cosyne_jax.devices``): the
+    rows are the same, so a sweep may resume with another device count. Across processes
+    (``experiments.hosts``) only process 0 returns the rows.
+    """
     out = Path(out)
     plan_ = plan(base, grid, seeds, batch_runs)
     spec = spec_of(base, grid, seeds, seed, max_evaluations, batch_runs, first_seed)
-    _prepare_folder(out, spec, resume)
+    # Across processes (experiments.hosts) process 0 alone reads and writes the folder and
+    # sends what it read to the others; they compute, and return no rows.
+    lead = hosts.leader()
+    if not lead:
+        log = lambda _line: None
+    if lead:
+        _prepare_folder(out, spec, resume)
     ckpt = out / "checkpoint.npz"
     rows: dict[int, dict] = {}
     for b, members in enumerate(plan_.batches):
         head = f"batch {b + 1}/{len(plan_.batches)}"
         done_file = out / "batches" / f"batch-{b:04d}.json"
-        saved = _read_batch(done_file, members, seeds, log)
-        if saved is not None:
-            rows.update((row["index"], row) for row in saved)
+        saved = _read_batch(done_file, members, seeds, log) if lead else None
+        if hosts.flag(saved is not None):
+            if lead:
+                rows.update((row["index"], row) for row in saved)
             log(f"{head}: done earlier, skipped")
             continue
         strategy, net, task, keys, hps, params, active, _ = _batch_inputs(
             base, plan_, b, seeds, seed, first_seed
         )
         spec_b = solve.SolveSpec(
-            strategy, net, task, base.fitness, base.damping_variant, verify=base.verify
+            strategy,
+            net,
+            task,
+            base.fitness,
+            base.damping_variant,
+            verify=base.verify,
+            devices=devices,
         )
         prepared = solve.prepare(
             keys, spec_b, max_evaluations=max_evaluations, hparams=hps, params=params, active=active
         )
-        carry = checkpoint.load_carry(ckpt, b, prepared.carry, log)
-        if carry is not None:
+        carry = checkpoint.load_carry(ckpt, b, prepared.carry, log) if lead else None
+        if hosts.flag(carry is not None):
+            carry = hosts.from_leader(carry if lead else prepared.carry)
             log(f"{head}: resuming at generation {int(carry.loop_count)}")
 
         def on_chunk(c, elapsed, head=head, b=b, members=members):
-            checkpoint.save_carry(ckpt, b, c)
+            if lead:
+                checkpoint.save_carry(ckpt, b, c)
             log(
                 f"{head}: {len(members)} configs x {seeds} seeds, "
                 f"generation {int(c.loop_count)}, {int(np.asarray(c.done).sum())}/"
@@ -188,10 +209,13 @@ def run(
             row.update(rejected=int(rejected[j].sum()))
             batch_rows.append(row)
             rows[i] = row
-        write_json_atomic(
-            done_file,
-            dict(rows=batch_rows, wall_s=result.wall_s, compile_s=result.compile_s),
-        )
+        if lead:
+            write_json_atomic(
+                done_file,
+                dict(rows=batch_rows, wall_s=result.wall_s, compile_s=result.compile_s),
+            )
+    if not lead:
+        return []
     ordered = [rows[i] for i in range(len(plan_.configs))]
     write_json_atomic(out / "results.json", dict(spec=spec, rows=ordered, versions=versions()))
     write_text_atomic(out / "results.csv", to_csv(grid, ordered))

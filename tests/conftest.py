@@ -10,6 +10,10 @@ import pytest
 # (tests/experiments/test_cli.py checks the cache in a subprocess of its own).
 os.environ["COSYNE_JAX_CACHE"] = "off"
 
+# Four host devices, so that tests/cosyne_jax/test_devices.py can split runs over them; every
+# other test runs on the first (the device count is fixed when JAX starts, so it is set here).
+jax.config.update("jax_num_cpu_devices", 4)
+
 # Catch silent broadcasting in batched code (diffrax does the same in its tests).
 jax.config.update("jax_numpy_rank_promotion", "raise")
 

@@ -21,8 +21,9 @@ import time
 from pathlib import Path
 
 from cosyne_jax import cosyne
-from experiments import cells, methods, plots, report, results
+from experiments import cells, hosts, methods, plots, report, results
 from experiments.commands.solve import (
+    add_devices_argument,
     add_seed_arguments,
     add_verify_argument,
     check_run_arguments,
@@ -74,6 +75,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a traced setting for one method, e.g. evosax:CMA_ES:std_init=3",
     )
     add_verify_argument(p)
+    add_devices_argument(p)
+    hosts.add_arguments(p)
 
 
 def _split(text: str, what: str) -> list[str]:
@@ -223,7 +226,14 @@ def run(args) -> int:
             "cell, an hour or more for each CNE and SANE cell (docs/baselines.md)",
             flush=True,
         )
-    saved = {i: _saved(report.cell_file(out, c), c, args) for i, c in enumerate(todo)}
+    # Across processes (experiments.hosts) process 0 reads and writes the folder; the others
+    # learn which cells it holds, run the rest beside it and write nothing.
+    lead = hosts.leader()
+    saved = {}
+    for i, c in enumerate(todo):
+        saved[i] = _saved(report.cell_file(out, c), c, args) if lead else None
+        if hosts.flag(saved[i] is not None) and not lead:
+            saved[i] = {}  # done: process 0 holds it
     t_all = time.perf_counter()
     pending = [i for i in range(len(todo)) if saved[i] is None]
     # Longest first (by the default budget, which follows the paper's mean), so that with
@@ -247,9 +257,17 @@ def run(args) -> int:
                     print(f"{head}: {line.strip()}", flush=True)
 
         res, *_ = results.run_cell(
-            cell, args.seeds, args.seed, budget(args, cell), 5, log=log, first=args.first_seed
+            cell,
+            args.seeds,
+            args.seed,
+            budget(args, cell),
+            5,
+            log=log,
+            first=args.first_seed,
+            devices=args.devices,
         )
-        write_json_atomic(report.cell_file(out, cell), res)
+        if lead:
+            write_json_atomic(report.cell_file(out, cell), res)
         ert = f"{res['ert']:,.0f}" if res["ert"] is not None else "-"
         with print_lock:
             print(
@@ -263,8 +281,10 @@ def run(args) -> int:
     # Compile the cells' programs on one more thread, in the order they start, while the first
     # ones run: XLA's compiler and the simulations then overlap.
     workers = min(jobs(args), max(1, len(pending)))
+    if hosts.requested(args):
+        workers = 1  # one cell at a time: every process must exchange in the same order
     ahead = concurrent.futures.ThreadPoolExecutor(max_workers=1)
-    for i in pending[workers:]:
+    for i in pending[workers:] if not hosts.requested(args) else []:
         ahead.submit(
             results.precompile,
             todo[i],
@@ -272,11 +292,14 @@ def run(args) -> int:
             args.seed,
             budget(args, todo[i]),
             args.first_seed,
+            args.devices,
         )
     try:
         saved.update(run_parallel(pending, run_one, workers))
     finally:
         ahead.shutdown(wait=False, cancel_futures=True)
+    if not lead:
+        return 0
     found = [saved[i] for i in range(len(todo))]
     total = time.perf_counter() - t_all
     figures = {}

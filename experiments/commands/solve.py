@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from cosyne_jax import cosyne, networks
-from experiments import cells, controller, methods, paper, results
+from experiments import cells, controller, hosts, methods, paper, results
 from experiments.io import check_output_file, write_json_atomic
 from physics import checks, tasks
 from physics import fitness as fitness_lib
@@ -90,8 +90,20 @@ def add_verify_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_devices_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--devices",
+        type=int,
+        default=1,
+        help="split the runs over N devices (on the CPU: N host devices sharing its cores); "
+        "the numbers do not depend on N",
+    )
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_cell_arguments(p)
+    add_devices_argument(p)
+    hosts.add_arguments(p)
     p.add_argument(
         "--max-evals",
         type=int,
@@ -206,7 +218,13 @@ def cell_from_args(args) -> cells.Cell:
 
 
 def check_run_arguments(args) -> None:
-    """``--seeds``, ``--seed`` and ``--max-evals``, shared by the commands that run cells."""
+    """``--seeds``, ``--seed``, ``--max-evals`` and ``--devices``, shared by the commands that
+    run cells."""
+    if hasattr(args, "devices"):
+        from cosyne_jax import devices
+
+        checks.check_int("--devices", args.devices, minimum=1, maximum=devices.MAX_DEVICES)
+        devices.check_count(args.devices)
     if not isinstance(args.seeds, int):
         args.first_seed, args.seeds = parse_seeds(args.seeds)
     args.first_seed = getattr(args, "first_seed", 0)
@@ -282,7 +300,10 @@ def run(args) -> int:
         args.progress_every,
         log=lambda line: print(line, flush=True),
         first=args.first_seed,
+        devices=args.devices,
     )
+    if not hosts.leader():  # across processes, process 0 prints and writes
+        return 0
     print_table(task.name, args.fitness, out)
     if args.json:
         write_json_atomic(args.json, out)

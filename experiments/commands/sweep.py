@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 
 from experiments import grid as grid_lib
-from experiments import plots, sweep
+from experiments import hosts, plots, sweep
 from experiments.commands.solve import (
     add_cell_arguments,
+    add_devices_argument,
     cell_from_args,
     check_cell,
     check_run_arguments,
@@ -18,6 +19,8 @@ from physics import checks
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_cell_arguments(p, default_seeds=20)
+    add_devices_argument(p)
+    hosts.add_arguments(p)
     p.add_argument(
         "--grid",
         nargs="+",
@@ -37,14 +40,15 @@ def check(args) -> None:
     check_run_arguments(args)
     checks.check_int("--batch-runs", args.batch_runs, minimum=1, maximum=1 << 20)
     checks.check_int("--checkpoint-every", args.checkpoint_every, minimum=1)
-    out = check_output_folder(args.out, "--out")
+    out = check_output_folder(args.out, "--out") if hosts.leader() else None
     base = check_cell(args)
     grid = grid_lib.parse_grid(args.grid)
     grid_lib.plan(base, grid, args.seeds, args.batch_runs)
     spec = sweep.spec_of(
         base, grid, args.seeds, args.seed, args.max_evals, args.batch_runs, args.first_seed
     )
-    sweep.check_folder(out, spec, args.resume)
+    if out is not None:  # the folder is process 0's (experiments.hosts)
+        sweep.check_folder(out, spec, args.resume)
 
 
 def run(args) -> int:
@@ -56,6 +60,8 @@ def run(args) -> int:
         f"({base.method}), {len(plan.batches)} batch(es), into {args.out}",
         flush=True,
     )
+    lead = hosts.leader()
+    say = (lambda line: print("  " + line, flush=True)) if lead else (lambda _line: None)
     rows = sweep.run(
         base,
         grid,
@@ -67,8 +73,11 @@ def run(args) -> int:
         resume=args.resume,
         batch_runs=args.batch_runs,
         checkpoint_every=args.checkpoint_every,
-        log=lambda line: print("  " + line, flush=True),
+        log=say,
+        devices=args.devices,
     )
+    if not lead:
+        return 0
     print()
     print_rows(grid, rows)
     png = plots.sweep_plot(grid, rows, f"{args.out}/sweep.png", title=f"task {base.row}")

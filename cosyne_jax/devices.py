@@ -1,0 +1,216 @@
+"""A solve's runs split over devices, with the numbers of one device.
+
+A solve's runs (its seeds, and in a sweep its configurations x seeds) never interact: each has
+its own key, strategy state and episodes. ``Split`` cuts their leading axis into N equal blocks,
+one per device, and runs the one-device program of ``cosyne_jax.solve`` on each block: ask, the
+episodes with their own live-lane compaction, the float64 solver check, tell. The blocks are
+dispatched together (JAX runs them at once, one per device) and joined after each call. A run
+count that N does not divide is padded with finished copies of the last run, which are never
+evaluated and are cut off again.
+
+The same seed gives the same numbers on 1, 2 or N devices, bit for bit, because on the CPU a
+run computes the same bits whatever runs share its batch (``physics.xla_cpu``: no fused
+multiply-adds; ``physics.fixed_order``: the networks' sums in a fixed order; tested in
+``tests/cosyne_jax/test_devices.py``). Why blocks of the one-device program and not one
+``jax.shard_map`` program: XLA simplifies a partitioned program differently (measured: it keeps
+divisions that the one-device program turns into products with a reciprocal), so one lane in a
+few hundred rounded differently, and a run's count then depended on the device count.
+
+On the CPU, ``use_host_devices(N)`` (the command line's ``--devices N``) splits the machine into
+N host devices before JAX starts; elsewhere the first N accelerators are used. Each device's
+program is compiled once per process (on the CPU in parallel); the persistent compilation cache
+of the command line serves the copies after the first.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from physics import cartpole, checks
+
+MAX_DEVICES = 4096
+
+
+def _backend_started() -> bool:
+    # JAX keeps its started backends in a private dict; if that ever moves, assume not started.
+    bridge = sys.modules.get("jax._src.xla_bridge")
+    return bool(getattr(bridge, "_backends", None))
+
+
+def use_host_devices(n: int) -> int:
+    """Make the CPU backend N devices (``jax_num_cpu_devices``); returns the devices JAX sees.
+
+    Must run before the first JAX computation of the process, which fixes the device count; a
+    later call that asks for no more devices than exist is harmless, one that asks for more on
+    the CPU raises. Accelerators are what the machine has.
+    """
+    checks.check_int("devices", n, minimum=1, maximum=MAX_DEVICES)
+    if not _backend_started():
+        jax.config.update("jax_num_cpu_devices", n)
+    have = len(jax.devices())
+    if have < n and jax.default_backend() == "cpu":
+        raise ValueError(
+            f"devices = {n}, but this process started JAX with {have} CPU device(s) already; "
+            "call cosyne_jax.devices.use_host_devices before any JAX computation"
+        )
+    return have
+
+
+def check_count(n: int) -> int:
+    """``n`` if this process has that many devices, else a ValueError that says how to get them."""
+    checks.check_int("devices", n, minimum=1, maximum=MAX_DEVICES)
+    have = len(jax.devices())
+    if n > have:
+        hint = (
+            " (on the CPU, cosyne_jax.devices.use_host_devices(n), or the command line's "
+            "--devices, splits the machine into host devices before JAX starts)"
+            if jax.default_backend() == "cpu"
+            else ""
+        )
+        platform = jax.default_backend()
+        raise ValueError(f"devices = {n}, but JAX sees {have} {platform} device(s){hint}")
+    return n
+
+
+def block_size(runs: int, n: int) -> int:
+    """Runs per device: ``runs`` over ``n`` devices, rounded up."""
+    return -(-runs // n)
+
+
+def _blocks(tree, runs: int, n: int):
+    """``tree`` (leaves with leading axis ``runs``) as ``n`` equal blocks, the last padded."""
+    size = block_size(runs, n)
+    extra = size * n - runs
+
+    def pad(x):
+        return jnp.concatenate([x, jnp.broadcast_to(x[-1:], (extra, *x.shape[1:]))]) if extra else x
+
+    padded = jax.tree.map(pad, tree)
+    return [jax.tree.map(lambda x, i=i: x[i * size : (i + 1) * size], padded) for i in range(n)]
+
+
+def _carry_blocks(carry, n: int):
+    runs = carry.done.shape[0]
+    rest = dataclasses.replace(carry, loop_count=jnp.zeros((runs,), carry.loop_count.dtype))
+    blocks = _blocks(rest, runs, n)
+    size, out = block_size(runs, n), []
+    for i, b in enumerate(blocks):
+        # Padding runs are finished from the start: never evaluated, never changed.
+        done = b.done | (jnp.arange(size) + i * size >= runs)
+        out.append(dataclasses.replace(b, done=done, loop_count=carry.loop_count))
+    return out
+
+
+def split_devices(n: int) -> list:
+    """The ``n`` devices a split runs on: process by process, the same number from each."""
+    check_count(n)
+    procs = jax.process_count()
+    if n % procs:
+        raise ValueError(f"devices = {n} must be a multiple of the {procs} processes")
+    out = []
+    for p in range(procs):
+        mine = [d for d in jax.devices() if d.process_index == p][: n // procs]
+        if len(mine) < n // procs:
+            raise ValueError(f"devices = {n}: process {p} has only {len(mine)} device(s)")
+        out += mine
+    return out
+
+
+def _gather(parts: list) -> list:
+    """Every process's blocks (host trees), in device order, from this process's ``parts``."""
+    if jax.process_count() == 1:
+        return parts
+    from jax.experimental import multihost_utils
+
+    is_key = lambda x: jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+    impls = jax.tree.map(lambda x: jax.random.key_impl(x) if is_key(x) else None, parts[0])
+    raw = jax.tree.map(lambda x: jax.random.key_data(x) if is_key(x) else x, parts)
+    stacked = jax.tree.map(lambda *xs: np.stack(xs), *raw)
+    every = jax.device_get(multihost_utils.process_allgather(stacked))  # (processes, k, ...)
+    flat = jax.tree.map(lambda x: x.reshape(x.shape[0] * x.shape[1], *x.shape[2:]), every)
+    count = jax.tree.leaves(flat)[0].shape[0]
+    blocks = [jax.tree.map(lambda x, i=i: x[i], flat) for i in range(count)]
+    wrap = lambda x, impl: x if impl is None else jax.random.wrap_key_data(x, impl=impl)
+    return [jax.tree.map(wrap, b, impls, is_leaf=lambda x: x is None) for b in blocks]
+
+
+def _join(blocks, runs: int):
+    """One carry from the blocks this process ran (and, across processes, the others')."""
+    parts = jax.device_get([dataclasses.replace(b, loop_count=b.loop_count[None]) for b in blocks])
+    parts = _gather(parts)
+    # Devices whose runs all finished stop early; the loop's count is the furthest one.
+    loop_count = jnp.max(jnp.concatenate([p.loop_count for p in parts]))
+    parts = [dataclasses.replace(p, loop_count=p.done) for p in parts]
+    joined = jax.tree.map(lambda *xs: jnp.concatenate(xs)[:runs], *parts)
+    return dataclasses.replace(joined, loop_count=loop_count)
+
+
+@dataclasses.dataclass(frozen=True)
+class Split:
+    """``run(carry, hparams, params, budget, limit)`` of ``solve``, its runs over N devices.
+
+    ``run`` is the jitted one-device program with the spec bound; ``shared_params`` says whether
+    the physics constants are one set for every run (else they carry the leading run axis).
+    Called directly it compiles on first use, like ``jax.jit``; ``lower(...).compile()``
+    compiles every device's copy ahead, like JAX's ahead-of-time API.
+    """
+
+    run: object
+    n: int
+    shared_params: bool
+
+    def _inputs(self, carry, hparams, params, budget, limit):
+        """The inputs of the blocks whose devices belong to this process."""
+        runs = carry.done.shape[0]
+        devices = split_devices(self.n)
+        hp = _blocks(hparams, runs, self.n)
+        ph = [params] * self.n if self.shared_params else _blocks(params, runs, self.n)
+        cs = _carry_blocks(carry, self.n)
+        me = jax.process_index()
+        return [
+            jax.device_put((cs[i], hp[i], ph[i], budget, limit), d)
+            for i, d in enumerate(devices)
+            if d.process_index == me
+        ]
+
+    def __call__(self, carry, hparams, params, budget, limit):
+        inputs = self._inputs(carry, hparams, params, budget, limit)
+        return _join([self.run(*a) for a in inputs], carry.done.shape[0])
+
+    def lower(self, carry, hparams, params, budget, limit):
+        return _Lowered(self, self._inputs(carry, hparams, params, budget, limit))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Lowered:
+    split: Split
+    inputs: list
+
+    def compile(self):
+        lower = lambda a: self.split.run.lower(*a).compile()
+        workers = min(len(self.inputs), 8)
+        with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+            exes = list(pool.map(lower, self.inputs))
+        return _Compiled(self.split, exes)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Compiled:
+    split: Split
+    exes: list
+
+    def __call__(self, carry, hparams, params, budget, limit):
+        inputs = self.split._inputs(carry, hparams, params, budget, limit)
+        outs = [exe(*a) for exe, a in zip(self.exes, inputs, strict=True)]
+        return _join(outs, carry.done.shape[0])
+
+
+def shares_params(params, is_env: bool) -> bool:
+    """Whether ``params`` (a solve's physics constants) are shared by every run."""
+    return is_env or not cartpole.is_batched(params)

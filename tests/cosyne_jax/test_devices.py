@@ -1,0 +1,76 @@
+"""cosyne_jax.devices: runs split over devices give the numbers of one device, bit for bit."""
+
+import jax
+import numpy as np
+import pytest
+
+from cosyne_jax import devices, solve
+from experiments import cells, results
+
+CELL = cells.Cell(task="1a")
+STRATEGY, NET, TASK, HPARAMS, _ = cells.inputs(CELL)
+QUIET = dict(log=lambda _: None)
+
+
+@pytest.fixture(scope="module")
+def one_device():
+    """Five runs of the default CoSyNE on 1a through the experiment runner, on one device."""
+    out, res, *_ = results.run_cell(CELL, 5, 0, 2_000, 4, **QUIET)
+    return out, jax.tree.map(np.asarray, res)
+
+
+def test_split_runs_equal_one_device(one_device):
+    # 5 runs over 3 devices: blocks of 2, the last padded with a finished copy.
+    res = solve.solve(
+        solve.seed_keys(0, 5),
+        STRATEGY,
+        NET,
+        TASK,
+        hparams=HPARAMS,
+        max_evaluations=2_000,
+        chunk_generations=3,
+        devices=3,
+    )
+    ref = one_device[1]
+    for name in ("evaluations", "generations", "solved", "best_weights", "best_fitness"):
+        np.testing.assert_array_equal(getattr(res, name), getattr(ref, name), err_msg=name)
+    assert ref.solved.all() and ref.generations.min() >= 2  # runs that evolve, not luck
+
+
+def test_the_experiment_runner_splits_too(one_device):
+    # Through execute's ahead-of-time compile (one copy per device) and its chunked host loop.
+    out, *_ = results.run_cell(CELL, 5, 0, 2_000, 4, devices=2, **QUIET)
+    assert out["evaluations"] == one_device[0]["evaluations"]
+    assert out["progress"]["evaluations"] == one_device[0]["progress"]["evaluations"]
+
+
+def test_a_run_alone_equals_the_same_run_among_others(one_device):
+    alone = solve.solve(
+        solve.seed_keys(0, 2, first=3), STRATEGY, NET, TASK, hparams=HPARAMS, max_evaluations=2_000
+    )
+    np.testing.assert_array_equal(alone.evaluations, one_device[1].evaluations[3:])
+    np.testing.assert_array_equal(alone.best_weights, one_device[1].best_weights[3:])
+
+
+def test_blocks_pad_with_finished_copies():
+    carry = solve.prepare(solve.seed_keys(0, 5), solve.SolveSpec(STRATEGY, NET, TASK)).carry
+    blocks = devices._carry_blocks(carry, 2)
+    assert [b.done.shape[0] for b in blocks] == [3, 3]
+    np.testing.assert_array_equal(blocks[1].done, [False, False, True])
+    assert blocks[1].loop_count.shape == ()
+    joined = devices._join(blocks, 5)
+    for a, b in zip(jax.tree.leaves(joined), jax.tree.leaves(carry), strict=True):
+        if jax.dtypes.issubdtype(a.dtype, jax.dtypes.prng_key):
+            a, b = jax.random.key_data(a), jax.random.key_data(b)
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bad_device_counts_are_named():
+    with pytest.raises(ValueError, match="devices = 64, but JAX sees 4 cpu device"):
+        devices.check_count(64)
+    with pytest.raises(ValueError, match="devices must be >= 1"):
+        solve.SolveSpec(STRATEGY, NET, TASK, devices=0)
+    with pytest.raises(ValueError, match="started JAX with 4 CPU device"):
+        devices.use_host_devices(8)
+    assert devices.use_host_devices(2) == 4  # fewer than there are: nothing to do
+    assert devices.block_size(5, 2) == 3 and devices.block_size(4, 4) == 1
