@@ -60,7 +60,11 @@ def truncated_cauchy(key: Array, shape, scale: Array, cut: Array, dtype=None) ->
     dtype = jnp.zeros((), dtype).dtype
     scale = jnp.asarray(scale, dtype)
     cut = jnp.asarray(cut, dtype)
-    half_width = jnp.arctan(cut / scale) / jnp.pi  # CDF(cut) - 1/2
+    # CDF(cut) - 1/2, as arctan2: XLA's CPU arctan of a vector of runs' cut / scale rounded
+    # differently by how many runs it held (arctan(10) of 40 runs against 20 or 1: every entry;
+    # arctan2 of the same: none), so a run's mutations depended on its batch mates
+    # (cosyne_jax.devices). scale > 0, so the two are the same angle.
+    half_width = jnp.arctan2(cut, scale) / jnp.pi
     u = jax.random.uniform(key, shape, dtype, minval=-1.0, maxval=1.0) * half_width
     return jnp.clip(scale * jnp.tan(jnp.pi * u), -cut, cut)
 

@@ -73,29 +73,36 @@ def main(argv: list[str] | None = None) -> int:
 
         execute.enable_compilation_cache()
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, ImportError, OverflowError) as err:
-        print(f"cosyne-jax {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except OSError as err:
-        # A disk that fills or a folder that turns read-only mid-run: one line, not a trace.
-        print(f"cosyne-jax {args.command}: error writing results: {err}", file=sys.stderr)
-        return 2
     except Exception as err:
         from experiments import hosts
 
-        if not (hosts.requested(args) and type(err).__name__ in RUNTIME_ERRORS):
+        code, line = _failure(args.command, err, hosts.requested(args))
+        if line is None:
             raise
-        # Another process died: gloo and the coordination service fail here. Say so in one
-        # line and leave at once (JAX's shutdown would abort with a stack dump).
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        print(
-            f"cosyne-jax {args.command}: error: a process of the run stopped ({first}); what "
-            "process 0 wrote stays in --out: start every process again with --resume",
-            file=sys.stderr,
-            flush=True,
+        print(line, file=sys.stderr, flush=True)
+        if hosts.requested(args):
+            # Leave at once: JAX's shutdown would wait for the other processes, then abort.
+            sys.stdout.flush()
+            os._exit(code)
+        return code
+
+
+def _failure(command: str, err: Exception, distributed: bool) -> tuple[int, str | None]:
+    """(exit code, the one line to print), or (1, None) for an error that is a bug."""
+    if distributed and type(err).__name__ in RUNTIME_ERRORS:
+        # Another process died: gloo or the coordination service fails the next exchange.
+        text = str(err).strip()
+        first = text.splitlines()[0] if text else type(err).__name__
+        return 1, (
+            f"cosyne-jax {command}: error: a process of the run stopped ({first}); what process "
+            "0 wrote stays in --out: start every process again with --resume"
         )
-        sys.stdout.flush()
-        os._exit(1)
+    if isinstance(err, (ValueError, TypeError, ImportError, OverflowError)):
+        return 2, f"cosyne-jax {command}: error: {err}"
+    if isinstance(err, OSError):
+        # A disk that fills or a folder that turns read-only mid-run: one line, not a trace.
+        return 2, f"cosyne-jax {command}: error writing results: {err}"
+    return 1, None
 
 
 if __name__ == "__main__":

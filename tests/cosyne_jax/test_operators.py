@@ -93,3 +93,14 @@ def test_symmetric_uniform_fills_the_range_evenly_in_the_default_float():
     assert np.all(np.abs(counts - 20_000) < 700)
     same = operators.symmetric_uniform(jax.random.key(7), (200_000,), jnp.float32(6.0))
     np.testing.assert_array_equal(x, same)
+
+
+def test_cauchy_draws_of_a_run_do_not_depend_on_how_many_runs_share_the_batch():
+    # XLA's CPU arctan of 40 runs' cut / scale rounded differently from that of 20 or 1 (every
+    # entry; cosyne_jax.devices relies on this not happening).
+    keys = jax.random.split(jax.random.key(4), 40)
+    scale, cut = jnp.full((40,), 3.0), jnp.full((40,), 30.0)
+    draw = jax.jit(jax.vmap(lambda k, s, c: operators.truncated_cauchy(k, (30, 5), s, c)))
+    whole = np.asarray(draw(keys, scale, cut))
+    for part in (slice(0, 20), slice(20, 40), slice(3, 4), slice(3, 10)):
+        np.testing.assert_array_equal(draw(keys[part], scale[part], cut[part]), whole[part])
