@@ -212,5 +212,5 @@ class _Compiled:
 
 
 def shares_params(params, is_env: bool) -> bool:
-    """Whether ``params`` (a solve's physics constants) are shared by every run."""
-    return is_env or not cartpole.is_batched(params)
+    """Whether ``params`` (physics constants; None: the task defaults) are shared by every run."""
+    return is_env or params is None or not cartpole.is_batched(params)

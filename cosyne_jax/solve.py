@@ -171,6 +171,14 @@ def _per_seed(tree, num_seeds, reference):
         ) from err
 
 
+def _are_defaults(task, params) -> bool:
+    default = task.default_params()
+    if jax.tree.structure(params) != jax.tree.structure(default):
+        return False
+    same = lambda a, b: np.shape(a) == np.shape(b) and bool(np.all(np.asarray(a) == np.asarray(b)))
+    return all(jax.tree.leaves(jax.tree.map(same, params, default)))
+
+
 def per_seed_params(params, num_seeds: int):
     """Physics constants with a leading seed axis on every leaf (for sweeps over physics).
 
@@ -188,6 +196,8 @@ def per_seed_params(params, num_seeds: int):
 
 def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry) -> SolveCarry:
     strategy = spec.strategy
+    if params is None:  # the task's own constants, compiled in (see prepare)
+        params = spec.task.default_params()
     keys = jax.vmap(lambda k: jax.random.split(k, 3))(c.keys)
     next_keys, key_ask, key_tell = keys[:, 0], keys[:, 1], keys[:, 2]
     pops, asked = jax.vmap(strategy.ask)(key_ask, c.states, hparams)
@@ -356,6 +366,11 @@ def prepare(
     if not spec.is_env:
         cartpole.check_params(params, num_poles=spec.task.num_poles)
         params = per_seed_params(params, keys.shape[0])
+    if _are_defaults(spec.task, params):
+        # The task's defaults are compiled in rather than passed: XLA then folds them, and the
+        # episodes of a run compute the same bits in a batch of any size (with the constants as
+        # arguments, 2 of 1,500 long 2b episodes ended elsewhere in a batch of 6,000).
+        params = None
     if active is None:
         active = jnp.ones(keys.shape, bool)
     active = jnp.asarray(active, bool)

@@ -177,3 +177,16 @@ def test_seed_ranges_are_slices_of_one_stream():
         solve.seed_keys(0, 2, first=-1)
     with pytest.raises(ValueError, match="num_seeds"):
         solve.seed_keys(0, -1)
+
+
+def test_the_tasks_own_constants_are_compiled_in_and_others_passed():
+    # Passed as arguments, the defaults let 2 of 1,500 long 2b episodes end elsewhere in a
+    # batch of 6,000 (measured); compiled in, a run's episodes ignore the batch's size.
+    task = tasks.make("2b")
+    net = networks.for_task(task)
+    spec = solve.SolveSpec(cosyne.make(net, 10), net, task)
+    keys = solve.seed_keys(0, 2)
+    assert solve.prepare(keys, spec).params is None
+    assert solve.prepare(keys, spec, params=task.default_params()).params is None
+    heavier = task.default_params().replace(cart_mass=1.5)
+    assert solve.prepare(keys, spec, params=heavier).params is heavier
