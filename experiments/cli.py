@@ -76,11 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as err:
         from experiments import hosts
 
-        code, line = _failure(args.command, err, hosts.requested(args))
+        code, line = _failure(args.command, err, hosts.started())
         if line is None:
             raise
         print(line, file=sys.stderr, flush=True)
-        if hosts.requested(args):
+        if hosts.started():
             # Leave at once: JAX's shutdown would wait for the other processes, then abort.
             sys.stdout.flush()
             os._exit(code)

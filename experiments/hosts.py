@@ -26,6 +26,7 @@ import numpy as np
 from physics import checks
 
 HEARTBEAT_S = 30
+_state = {"started": False}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,8 +84,14 @@ def start(args) -> None:
             process_id=args.process_id,
             heartbeat_timeout_seconds=HEARTBEAT_S,
         )
+        _state["started"] = True
         if getattr(args, "devices", None) in (None, 1):
             args.devices = len(jax.devices())
+
+
+def started() -> bool:
+    """Whether this process joined a multi-process run (``start``)."""
+    return _state["started"]
 
 
 def leader() -> bool:

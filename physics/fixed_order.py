@@ -12,8 +12,8 @@ code is lowered the same at every batch size, so with ``physics.xla_cpu``'s sett
 multiply-adds) a lane computes the same bits in any batch: what lets runs be split over devices
 (``cosyne_jax.devices``) without changing a number.
 
-Each function is written for one network (vmap outward) and costs what the dot did at these
-sizes (``benchmarks/physics_throughput.py``).
+Each function is written for one network (vmap outward); at these sizes they cost what the dot
+did (ESP on 2a over 10 seeds, whose networks use them: 16.0 s against 15.7 s; docs/results.md).
 """
 
 from __future__ import annotations

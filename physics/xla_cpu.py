@@ -17,8 +17,9 @@
    step when regrouped or permuted, float32 and float64 alike). Capping XLA's instruction set at
    AVX (``xla_cpu_max_isa=AVX``: 8-wide float32 vectors, no FMA) removes it: the same 1,024 lanes
    permuted, thinned to every third or cut to the first 300 end at the same step, bit for bit.
-   It costs nothing measurable here (``benchmarks/physics_throughput.py``: within +-10 % at every
-   batch; a 2b solve of 50 seeds takes the same time). This is what lets a sweep or a solve be
+   Its cost is within this machine's noise (``benchmarks/physics_throughput.py``: within +-10 %
+   at every batch in one sitting, -24 % to +27 % in another; a 2b solve of 50 seeds takes the
+   same time; docs/results.md). With ``physics.fixed_order`` this is what lets a sweep or a solve be
    split over devices and hosts with the same numbers (``cosyne_jax.devices``). Only on x86-64;
    elsewhere the setting is not made.
 

@@ -20,28 +20,14 @@ def one_device():
 
 
 def test_split_runs_equal_one_device(one_device):
-    # 5 runs over 3 devices: blocks of 2, the last padded with a finished copy.
-    res = solve.solve(
-        solve.seed_keys(0, 5),
-        STRATEGY,
-        NET,
-        TASK,
-        hparams=HPARAMS,
-        max_evaluations=2_000,
-        chunk_generations=3,
-        devices=3,
-    )
-    ref = one_device[1]
+    # 5 runs over 2 devices: blocks of 3, the last padded with a finished copy; through
+    # execute's ahead-of-time compile (one copy per device) and its chunked host loop.
+    out, res, *_ = results.run_cell(CELL, 5, 0, 2_000, 4, devices=2, **QUIET)
+    ref_out, ref = one_device
     for name in ("evaluations", "generations", "solved", "best_weights", "best_fitness"):
         np.testing.assert_array_equal(getattr(res, name), getattr(ref, name), err_msg=name)
+    assert out["progress"]["evaluations"] == ref_out["progress"]["evaluations"]
     assert ref.solved.all() and ref.generations.min() >= 2  # runs that evolve, not luck
-
-
-def test_the_experiment_runner_splits_too(one_device):
-    # Through execute's ahead-of-time compile (one copy per device) and its chunked host loop.
-    out, *_ = results.run_cell(CELL, 5, 0, 2_000, 4, devices=2, **QUIET)
-    assert out["evaluations"] == one_device[0]["evaluations"]
-    assert out["progress"]["evaluations"] == one_device[0]["progress"]["evaluations"]
 
 
 def test_a_run_alone_equals_the_same_run_among_others(one_device):
