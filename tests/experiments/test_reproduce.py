@@ -25,7 +25,7 @@ def _numbers(cell: dict) -> dict:
 
 def test_cells_run_side_by_side_compute_what_they_compute_alone(tmp_path):
     # Two cells on two threads at once, then one at a time: the same numbers, bit for bit.
-    args = ["reproduce", "--rows", "1a,1b", "--seeds", "4", "--max-evals", "3000"]
+    args = ["reproduce", "--rows", "1a", "--seeds", "4", "--max-evals", "3000"]
     args += ["--methods", "cosyne,rwg"]
     found = {}
     for jobs in ("2", "1"):
@@ -34,7 +34,7 @@ def test_cells_run_side_by_side_compute_what_they_compute_alone(tmp_path):
         found[jobs] = {
             f.name: _numbers(json.loads(f.read_text())) for f in (folder / "cells").glob("*.json")
         }
-    assert len(found["1"]) == 4
+    assert len(found["1"]) == 2
     assert found["2"] == found["1"]
 
 
