@@ -20,8 +20,10 @@ from experiments.commands import (
     sweep,
 )
 
-# What a failed exchange between processes raises (jax.errors.JaxRuntimeError; older: Xla...).
+# What a failed exchange between processes raises (jax.errors.JaxRuntimeError; older: Xla...),
+# and what its message says when it arrives as another type (seen: a ValueError from gloo).
 RUNTIME_ERRORS = ("JaxRuntimeError", "XlaRuntimeError")
+LOST_PEER = ("Gloo", "heartbeat", "CoordinationService", "UNAVAILABLE")
 
 COMMANDS = {
     "physics-demo": (physics_demo, "a linear regulator balancing two poles (task 2a)"),
@@ -89,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def _failure(command: str, err: Exception, distributed: bool) -> tuple[int, str | None]:
     """(exit code, the one line to print), or (1, None) for an error that is a bug."""
-    if distributed and type(err).__name__ in RUNTIME_ERRORS:
+    text = str(err)
+    lost = any(mark in text for mark in LOST_PEER)
+    if distributed and (type(err).__name__ in RUNTIME_ERRORS or lost):
         # Another process died: gloo or the coordination service fails the next exchange.
         text = str(err).strip()
         first = text.splitlines()[0] if text else type(err).__name__

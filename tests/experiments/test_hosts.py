@@ -68,3 +68,12 @@ def test_bad_process_flags_are_named(flags, message, capsys, tmp_path):
 
 def test_one_process_is_the_leader():
     assert hosts.leader() and hosts.flag(True) and not hosts.flag(False)
+
+
+def test_a_lost_peer_is_reported_as_such():
+    # Seen when process 1 was killed: gloo's failure arrived as a ValueError in process 0.
+    err = ValueError("UNKNOWN: Gloo AllGather failed: Connection reset by peer")
+    code, line = cli._failure("sweep", err, distributed=True)
+    assert code == 1 and "a process of the run stopped" in line and "--resume" in line
+    assert cli._failure("sweep", err, distributed=False) == (2, f"cosyne-jax sweep: error: {err}")
+    assert cli._failure("sweep", RuntimeError("a bug"), distributed=False) == (1, None)
