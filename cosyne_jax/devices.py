@@ -26,21 +26,14 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from physics import cartpole, checks
+from physics import cartpole, checks, xla_cpu
 
 MAX_DEVICES = 4096
-
-
-def _backend_started() -> bool:
-    # JAX keeps its started backends in a private dict; if that ever moves, assume not started.
-    bridge = sys.modules.get("jax._src.xla_bridge")
-    return bool(getattr(bridge, "_backends", None))
 
 
 def use_host_devices(n: int) -> int:
@@ -51,7 +44,7 @@ def use_host_devices(n: int) -> int:
     the CPU raises. Accelerators are what the machine has.
     """
     checks.check_int("devices", n, minimum=1, maximum=MAX_DEVICES)
-    if not _backend_started():
+    if not xla_cpu.backend_started():
         jax.config.update("jax_num_cpu_devices", n)
     have = len(jax.devices())
     if have < n and jax.default_backend() == "cpu":

@@ -72,7 +72,8 @@ def with_isa_cap(flags: str, machine: str | None = None) -> str:
     return " ".join([*flags.split(), f"{ISA_FLAG}={ISA}"])
 
 
-def _backend_started() -> bool:
+def backend_started() -> bool:
+    """Whether JAX has started a backend in this process (XLA has read its flags then)."""
     # JAX keeps its started backends in a private dict; if that ever moves, assume not started.
     bridge = sys.modules.get("jax._src.xla_bridge")
     return bool(getattr(bridge, "_backends", None))
@@ -94,7 +95,7 @@ def apply() -> bool:
     """
     if os.environ.get("COSYNE_JAX_XLA_TUNING", "").lower() in ("off", "0", "false", "no"):
         _state["in_effect"] = False
-    elif _backend_started():
+    elif backend_started():
         _state["in_effect"] = _state["in_effect"] or _threshold_set(os.environ.get("XLA_FLAGS", ""))
     else:
         flags = with_threshold(os.environ.get("XLA_FLAGS", ""))
