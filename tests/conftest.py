@@ -1,14 +1,29 @@
 """Shared fixtures: seeded keys, a scoped float64 mode, strict rank promotion."""
 
+import atexit
 import os
+import shutil
+import tempfile
 
 import jax
 import numpy as np
 import pytest
 
-# The command line turns on a persistent compilation cache in ~/.cache; tests stay hermetic
-# (tests/experiments/test_cli.py checks the cache in a subprocess of its own).
+# The command line turns on a persistent compilation cache in ~/.cache; tests never read or write
+# it. Instead a test session shares a fresh cache folder of its own between its xdist workers and
+# every subprocess it starts (CLI runs, notebooks, the two-process test), so a program the suite
+# compiled once is loaded the next time, and the folder is removed when the session ends.
+# tests/experiments/test_cli.py checks the command line's cache in a folder of its own.
 os.environ["COSYNE_JAX_CACHE"] = "off"
+if not os.environ.get("COSYNE_JAX_TEST_CACHE"):
+    # The first process (pytest itself, or its xdist controller) makes the folder; the workers it
+    # starts inherit the variable, so they share it.
+    os.environ["COSYNE_JAX_TEST_CACHE"] = tempfile.mkdtemp(prefix="cosyne-jax-test-xla-")
+    atexit.register(shutil.rmtree, os.environ["COSYNE_JAX_TEST_CACHE"], ignore_errors=True)
+os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["COSYNE_JAX_TEST_CACHE"]
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
+jax.config.update("jax_compilation_cache_dir", os.environ["COSYNE_JAX_TEST_CACHE"])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
 # Four host devices, so that tests/cosyne_jax/test_devices.py can split runs over them; every
 # other test runs on the first (the device count is fixed when JAX starts, so it is set here).
