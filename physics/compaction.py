@@ -12,7 +12,9 @@ batch in fixed-length chunks and, between chunks, hands the live lanes to one of
   step costs nearly the same per lane at 16 lanes as at 1,024, and XLA compiles a small chunk
   loop into one function (``physics.xla_cpu``), so groups compile a few copies of the dynamics
   whatever the batch and run no slower. A batch wider than ``group_batch`` (a sweep's) first
-  runs as wide batches halving with the live lanes, where XLA spreads a step over the cores.
+  runs whole while over half its lanes live, then as slabs of ``group_batch`` live lanes
+  (``run_slabs``), where XLA spreads a step over the cores: two more copies, whatever the
+  batch, so compile time does not grow with it.
 
 ``"none"`` runs the whole batch until every lane is done (plain early exit). The engine index is
 always a ``lax.switch`` operand, never vmapped (under ``vmap`` every branch would run).
@@ -165,6 +167,56 @@ def run_groups(chunk, lanes, batch, widths):
     return jax.tree.map(lambda x: x[inverse][:batch], lanes)
 
 
+def run_slabs(chunk, lanes, batch, slab, last):
+    """Run a wide batch down to one slab of live lanes, then hand them to `last`.
+
+    The wide phase of ``"groups"``. While over half its lanes live (a first generation's first
+    chunk) the batch runs whole. Then the live lanes are packed first and chunks run over the
+    first ceil(live / `slab`) slabs of `slab` lanes, repacking once one slab fewer would do. When
+    the live lanes fit one slab they are gathered into a batch of `slab` lanes that ``last`` runs
+    to the end. However wide the batch, this compiles the dynamics twice (whole and slab); the
+    halving batches it replaces compiled one copy per size (2b episode at 1,048,576 lanes: 9.6 s
+    of compile, now 2.8 s; 1,024 lanes: 1.4 s; ``benchmarks/compile_scaling.py``).
+    """
+    padded = -(-batch // slab) * slab
+
+    def pad(x, fill):
+        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
+        return jnp.concatenate([x, extra]) if padded > batch else x
+
+    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
+    lanes["done"] = pad(lanes["done"][:batch], True)
+    lanes["slab_index"] = jnp.arange(padded, dtype=jnp.int32)
+
+    def one_slab(g, ln):
+        start = g * slab
+        sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, slab), ln)
+        sub = chunk(sub)
+        return jax.tree.map(
+            lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
+        )
+
+    def repack(ln):
+        order = jnp.argsort(ln["done"], stable=True)  # live lanes first
+        ln = jax.tree.map(lambda x: x[order], ln)
+        needed = (_live(ln) + slab - 1) // slab
+        floor = (needed - 1) * slab
+        return jax.lax.while_loop(
+            lambda ln: _live(ln) > floor,
+            lambda ln: jax.lax.fori_loop(0, needed, one_slab, ln),
+            ln,
+        )
+
+    lanes = jax.lax.while_loop(lambda ln: _live(ln) > max(padded // 2, slab), chunk, lanes)
+    lanes = jax.lax.while_loop(lambda ln: _live(ln) > slab, repack, lanes)
+    sel = jnp.argsort(lanes["done"], stable=True)[:slab]
+    index = lanes.pop("slab_index")
+    sub = last(jax.tree.map(lambda x: x[sel], lanes))
+    lanes = jax.tree.map(lambda x, s: x.at[sel].set(s), lanes, sub)
+    inverse = jnp.argsort(index)
+    return jax.tree.map(lambda x: x[inverse][:batch], lanes)
+
+
 def run_to_end(chunk, lanes: dict, batch: int, config) -> dict:
     """Run `lanes` (B = `batch`) until every lane is done, compacting as `config` says.
 
@@ -175,9 +227,8 @@ def run_to_end(chunk, lanes: dict, batch: int, config) -> dict:
     if mode == "none":
         return run_buckets(chunk, lanes, (batch,))
     if mode == "groups" and batch > config.group_batch:
-        sizes = bucket_sizes(batch, config.group_batch, 2)
-        grouped = lambda ln: run_groups(chunk, ln, sizes[-1], config.group_sizes)
-        return run_buckets(chunk, lanes, sizes, grouped)
+        grouped = lambda ln: run_groups(chunk, ln, config.group_batch, config.group_sizes)
+        return run_slabs(chunk, lanes, batch, config.group_batch, grouped)
     if mode == "groups":
         return run_groups(chunk, lanes, batch, config.group_sizes)
     sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)

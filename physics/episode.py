@@ -68,10 +68,12 @@ class EpisodeConfig:
         (groups on the CPU backend when ``physics.xla_cpu`` is in effect, else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
-      group_batch: with ``"groups"``, a batch of more lanes first runs as wide batches while
-        its live lanes fill them (B, then the powers of two below it down to the smallest that
-        is at least ``group_batch``; the group loop takes the lanes of that last size): on a
-        wide batch XLA spreads each step over the CPU's cores, which a group loop does not.
+      group_batch: with ``"groups"``, a batch of more lanes first runs whole while over half
+        its lanes live, then its live lanes run in slabs of ``group_batch`` lanes until they
+        fit one slab, which the group loop takes (``physics.compaction.run_slabs``): on a wide
+        batch XLA spreads each step over the CPU's cores, which a group loop does not, and the
+        dynamics are compiled twice more whatever the batch (2b: 1.4 s at 1,024 lanes, 2.8 s
+        at 1,048,576).
       unroll: decisions per iteration of the chunk's ``lax.scan`` loop (``first_chunk`` must be
         a multiple); larger values cut the loop's per-step overhead, which dominates small batches.
     """

@@ -56,9 +56,9 @@ COMPACTIONS = [
     dict(compaction="groups", group_sizes=(12, 4, 1)),
     dict(compaction="groups", group_sizes=(16, 1), unroll=4),
     dict(compaction="groups", group_sizes=(5,)),
-    # A batch wider than group_batch: wide halving batches (64, 32), then groups within 16.
+    # A batch wider than group_batch: the whole batch, then slabs of 16, then groups within 16.
     dict(compaction="groups", group_sizes=(8, 1), group_batch=16),
-    # group_batch that is not a power of two: the wide phase stops at 32 lanes.
+    # group_batch that does not divide the batch: 64 lanes padded to four slabs of 20.
     dict(compaction="groups", group_sizes=(4, 1), group_batch=20, unroll=2),
     # Chunk schedules: one decision first (doubling to 32), and fixed 32-decision chunks.
     dict(compaction="groups", first_chunk=1),
@@ -82,7 +82,7 @@ def test_early_exit_matches_full_masked_scan(options):
     assert int(jnp.sum(stats.balanced < 700)) > 30
 
 
-# "wide": a batch wider than group_batch, so wide halving batches run before the groups.
+# "wide": a batch wider than group_batch, so the whole batch and slabs run before the groups.
 MODES = {"buckets": dict(compaction="buckets"), "groups": dict(compaction="groups")}
 MODES["wide"] = dict(compaction="groups", group_batch=2)
 
