@@ -192,6 +192,25 @@ def test_auto_compaction_follows_the_backend_and_the_xla_setting(monkeypatch):
     assert compaction.resolve(cfg) == "buckets"
 
 
+@pytest.mark.parametrize("compaction_mode", ["groups", "buckets"])
+def test_copies_of_the_dynamics_do_not_grow_with_a_wide_batch(compaction_mode):
+    # Each copy of the dynamics holds the same sines; count them in the lowered program.
+    task = tasks.make("2a")
+    params = task.default_params()
+    cfg = episode.EpisodeConfig(max_steps=100, compaction=compaction_mode, group_batch=64)
+
+    def sines(batch):
+        w = jax.ShapeDtypeStruct((batch, 7), jnp.float32)
+        run = jax.jit(lambda w: episode.run(linear, w, jnp.zeros((batch, 0)), task, params, cfg))
+        return run.lower(w).as_text().count("stablehlo.sine")
+
+    narrow, wide, wider = sines(256), sines(4_096), sines(65_536)
+    if compaction_mode == "groups":
+        assert narrow == wide == wider > 0  # the whole batch, one slab width, three group widths
+    else:
+        assert narrow < wide < wider  # buckets: one copy per size (accelerators compile once)
+
+
 def test_bucket_sizes():
     assert compaction.bucket_sizes(2048, 1, 4) == (2048, 1024, 256, 64, 16, 4, 1)
     assert compaction.bucket_sizes(30, 4, 2) == (30, 16, 8, 4)
