@@ -18,14 +18,14 @@ few hundred rounded differently, and a run's count then depended on the device c
 
 On the CPU, ``use_host_devices(N)`` (the command line's ``--devices N``) splits the machine into
 N host devices before JAX starts; elsewhere the first N accelerators are used. Each device's
-program is compiled once per process (on the CPU in parallel); the persistent compilation cache
-of the command line serves the copies after the first.
+program is compiled once, for the first device, and loaded for the others (``_retarget``: the
+same machine code, without compiling it again).
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
+import io
 
 import jax
 import jax.numpy as jnp
@@ -186,11 +186,54 @@ class _Lowered:
     inputs: list
 
     def compile(self):
+        """Compile for the first device, then load that executable for the others."""
         lower = lambda a: self.split.run.lower(*a).compile()
-        workers = min(len(self.inputs), 8)
-        with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-            exes = list(pool.map(lower, self.inputs))
+        first = lower(self.inputs[0])
+        exes = [first]
+        for a in self.inputs[1:]:
+            device = _device_of(a)
+            try:
+                exes.append(_retarget(first, device))
+            except Exception:  # a backend that cannot reload an executable: compile again
+                exes.append(lower(a))
         return _Compiled(self.split, exes)
+
+
+def _device_of(tree):
+    (device,) = jax.tree.leaves(tree)[0].devices()
+    return device
+
+
+def _retarget(compiled, device):
+    """`compiled` (a one-device executable) loaded for `device`, without compiling it again.
+
+    XLA binds an executable to the device it was compiled for, so each device's copy of a block
+    program used to be compiled anew (on the CPU, doubling the compile that dominates a
+    reproduce). Serialising the executable and loading it with `device` as its assignment runs
+    the same machine code there, so the same numbers, in a fraction of a second (2b solve
+    program: 8.6 s compile, 0.4 s to load). The bytes never leave this process.
+    """
+    from jax._src.lib import xla_client as xc
+    from jax.experimental import serialize_executable as serial
+
+    data, in_tree, out_tree = serial.serialize(compiled)
+    backend = device.client
+    options = xc.CompileOptions()
+    options.device_assignment = xc.DeviceAssignment.create(np.array([[device.id]]))
+
+    class _Loader(serial._JaxPjrtUnpickler):
+        def persistent_load(self, pid):
+            if pid[0] == "device":
+                return device
+            if pid[0] == "exec":
+                devices = xc.DeviceList((device,))
+                return backend.deserialize_executable(pid[1], devices, compile_options=options)
+            return super().persistent_load(pid)
+
+    unloaded, args_info, no_kwargs = _Loader(io.BytesIO(data), backend, [device]).load()
+    return jax.stages.Compiled(
+        unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
+    )
 
 
 @dataclasses.dataclass(frozen=True)

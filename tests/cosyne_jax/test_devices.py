@@ -60,3 +60,28 @@ def test_bad_device_counts_are_named():
         devices.use_host_devices(8)
     assert devices.use_host_devices(2) == 4  # fewer than there are: nothing to do
     assert devices.block_size(5, 2) == 3 and devices.block_size(4, 4) == 1
+
+
+def test_an_executable_is_loaded_for_another_device_not_compiled_again(monkeypatch):
+    import jax.numpy as jnp
+
+    first, second = jax.devices()[:2]
+    f = jax.jit(lambda x, k: jnp.sin(x) * jax.random.uniform(k, x.shape) + x.sum())
+    x = np.linspace(-3.0, 3.0, 37, dtype=np.float32)
+    a0 = jax.device_put((x, jax.random.key(3)), first)
+    a1 = jax.device_put((x, jax.random.key(3)), second)
+    compiled = f.lower(*a0).compile()
+    moved = devices._retarget(compiled, second)
+    out0, out1 = compiled(*a0), moved(*a1)
+    assert out1.devices() == {second} and out0.devices() == {first}
+    np.testing.assert_array_equal(np.asarray(out0), np.asarray(out1))
+
+    # A split program compiles once, for its first device, and loads that for the others.
+    calls = []
+    real = devices._retarget
+    monkeypatch.setattr(devices, "_retarget", lambda c, d: calls.append(d) or real(c, d))
+    lowered = devices._Lowered(
+        devices.Split(f, 3, True), [a0, a1, jax.device_put(a0, jax.devices()[2])]
+    )
+    exes = lowered.compile().exes
+    assert calls == [second, jax.devices()[2]] and len(exes) == 3
