@@ -32,8 +32,11 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
+# Every speed and scale target beside its figure (benchmarks/targets.py, about 10 minutes);
+# C_REFERENCE=path/to/a/C/simulator adds the throughput ratios.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/physics_throughput.py --json results/physics_throughput.json
+	$(BIN)/python benchmarks/targets.py --json results/bench.json \
+		$(if $(C_REFERENCE),--c-reference $(C_REFERENCE),)
 
 # The two pictures of the docs: task 2b's evaluations over 20 seeds (the report figure) and the
 # controller of the fastest of 10 runs, 10 s of balancing in real time (100 frames, under 300 kB).
