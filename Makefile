@@ -32,7 +32,7 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 
-# Every speed and scale target beside its figure (benchmarks/targets.py, about 10 minutes);
+# Every speed and scale target beside its figure (benchmarks/targets.py, about 15 minutes);
 # C_REFERENCE=path/to/a/C/simulator adds the throughput ratios.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/targets.py --json results/bench.json \

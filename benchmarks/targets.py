@@ -13,9 +13,9 @@ run; the machine may be shared):
 * ``devices``: ``cosyne-jax reproduce --methods cosyne --seeds 50`` with ``--devices 1`` and
   ``--devices 2``, cold (``COSYNE_JAX_CACHE=off``): speed-up (>= 1.6x) and identical rows. The
   one-device run is also the end-to-end figure (target <= 20 s).
-* ``sweep_devices``: the 64-configuration 2b grid of ``benchmarks/sweep_scaling.py`` at
-  ``--sweep-seeds`` seeds (default 5; the sweep benchmark's own 20 take about 4 minutes a run)
-  with one and two devices: speed-up (>= 1.6x) and identical ``results.json`` rows.
+* ``sweep_devices``: the 64-configuration x 20-seed 2b grid of ``benchmarks/sweep_scaling.py``
+  with one and two devices (about 4 and 2.5 minutes here; ``--sweep-seeds 5`` for a quicker
+  look): speed-up (>= 1.6x) and identical ``results.json`` rows.
 * ``hosts``: the same grid, smaller budget, by two processes on 127.0.0.1 (``jax.distributed``)
   against one process: identical ``results.json`` rows.
 * ``compile``: ``benchmarks/compile_scaling.py``: a 2b solve's compile at 1,048,576 lanes over
@@ -63,11 +63,18 @@ def _cli(*argv) -> list[str]:
     return [sys.executable, "-c", code, *argv]
 
 
+def _check(cmd, env=None, **kwargs) -> subprocess.CompletedProcess:
+    """Run `cmd`; a failure raises with the end of what it printed."""
+    done = subprocess.run(cmd, env=env or _env(), capture_output=True, text=True, **kwargs)
+    if done.returncode != 0:
+        tail = (done.stdout + done.stderr)[-2000:]
+        raise RuntimeError(f"{' '.join(cmd[:6])} ... exited {done.returncode}:\n{tail}")
+    return done
+
+
 def _timed(cmd, env=None) -> float:
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, env=env or _env(), capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd[:6])}... failed:\n{done.stdout[-2000:]}{done.stderr}")
+    _check(cmd, env)
     return time.perf_counter() - t0
 
 
@@ -105,7 +112,7 @@ def throughput(args, scratch: Path) -> list[dict]:
     pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     cmd = [sys.executable, str(ROOT / "benchmarks/physics_throughput.py"), "--skip-mixed"]
     cmd += ["--json", str(out)] + (["--c-reference", args.c_reference] if args.c_reference else [])
-    subprocess.run(pin + cmd, env=_env(OMP_NUM_THREADS="1"), check=True, capture_output=True)
+    _check(pin + cmd, env=_env(OMP_NUM_THREADS="1"))
     data = json.loads(out.read_text())
     rows = data["throughput"]
     shown = " ".join(pin + ["python", "benchmarks/physics_throughput.py", "--c-reference C"])
@@ -130,9 +137,7 @@ def throughput(args, scratch: Path) -> list[dict]:
         "import sys; sys.path.insert(0, 'benchmarks'); import physics_throughput as p; "
         "import json; print('JSON', json.dumps(p.random_population()))"
     )
-    done = subprocess.run(
-        [sys.executable, "-c", code], env=_env(), cwd=ROOT, capture_output=True, text=True
-    )
+    done = _check([sys.executable, "-c", code], cwd=ROOT)
     line = [x for x in done.stdout.splitlines() if x.startswith("JSON ")]
     us = json.loads(line[-1][5:])["growing"]["us_per_network"] if line else None
     res.append(
@@ -269,7 +274,7 @@ def hosts(args, scratch: Path) -> list[dict]:
 def compile_ratio(args, scratch: Path) -> list[dict]:
     out = scratch / "compile.json"
     cmd = [sys.executable, str(ROOT / "benchmarks/compile_scaling.py"), "--json", str(out)]
-    subprocess.run(cmd, env=_env(), check=True, capture_output=True)
+    _check(cmd)
     data = json.loads(out.read_text())
     r = data["ratio"]
     return [
@@ -299,7 +304,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write every figure here (atomically)")
     ap.add_argument("--c-reference", help="a built C simulator of the same equations")
     ap.add_argument("--only", default=",".join(TARGETS), help=f"some of {','.join(TARGETS)}")
-    ap.add_argument("--sweep-seeds", type=int, default=5)
+    ap.add_argument("--sweep-seeds", type=int, default=20)
     args = ap.parse_args(argv)
     chosen = [t.strip() for t in args.only.split(",") if t.strip()]
     unknown = sorted(set(chosen) - set(TARGETS))
