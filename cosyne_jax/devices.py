@@ -18,14 +18,17 @@ few hundred rounded differently, and a run's count then depended on the device c
 
 On the CPU, ``use_host_devices(N)`` (the command line's ``--devices N``) splits the machine into
 N host devices before JAX starts; elsewhere the first N accelerators are used. Each device's
-program is compiled once, for the first device, and loaded for the others (``_retarget``: the
-same machine code, without compiling it again).
+program is compiled ahead (``lower(...).compile()``, as the solve loop and the experiment
+runner do) once, for the first device, and loaded for the others (``_Retargeter``: the same
+machine code, without compiling it again); called directly, ``Split`` compiles per device.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import io
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -186,17 +189,37 @@ class _Lowered:
     inputs: list
 
     def compile(self):
-        """Compile for the first device, then load that executable for the others."""
+        """Compile for the first device, then load that executable for the others.
+
+        Where the backend cannot reload it (a warning says so once), the other devices' copies
+        are compiled, on threads.
+        """
         lower = lambda a: self.split.run.lower(*a).compile()
         first = lower(self.inputs[0])
-        exes = [first]
-        for a in self.inputs[1:]:
-            device = _device_of(a)
-            try:
-                exes.append(_retarget(first, device))
-            except Exception:  # a backend that cannot reload an executable: compile again
-                exes.append(lower(a))
+        rest = self.inputs[1:]
+        if not rest:
+            return _Compiled(self.split, [first])
+        try:
+            exes = [first, *_Retargeter(first).to(_device_of(a) for a in rest)]
+        except Exception as err:  # noqa: BLE001 (any failure: compile instead, as before)
+            _warn_once(err)
+            with concurrent.futures.ThreadPoolExecutor(min(len(rest), 8)) as pool:
+                exes = [first, *pool.map(lower, rest)]
         return _Compiled(self.split, exes)
+
+
+_WARNED: list = []
+
+
+def _warn_once(err: Exception) -> None:
+    if not _WARNED:
+        _WARNED.append(err)
+        warnings.warn(
+            f"cosyne_jax.devices: could not load the compiled program for the other devices "
+            f"({type(err).__name__}: {err}); compiling it for each device instead",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def _device_of(tree):
@@ -204,36 +227,60 @@ def _device_of(tree):
     return device
 
 
-def _retarget(compiled, device):
-    """`compiled` (a one-device executable) loaded for `device`, without compiling it again.
+class _Retargeter:
+    """A one-device executable, serialised once, loaded for other devices without compiling.
 
     XLA binds an executable to the device it was compiled for, so each device's copy of a block
     program used to be compiled anew (on the CPU, doubling the compile that dominates a
-    reproduce). Serialising the executable and loading it with `device` as its assignment runs
-    the same machine code there, so the same numbers, in a fraction of a second (2b solve
-    program: 8.6 s compile, 0.4 s to load). The bytes never leave this process.
+    reproduce). Loading the serialised executable with another device as its assignment runs the
+    same machine code there, so the same numbers (``tests/cosyne_jax/test_devices.py``), in a
+    fraction of the compile time (2b solve program, measured once: 8.6 s compile, 0.4 s load).
+    The bytes never leave this process. Uses ``jax.experimental.serialize_executable``.
     """
-    from jax._src.lib import xla_client as xc
-    from jax.experimental import serialize_executable as serial
 
-    data, in_tree, out_tree = serial.serialize(compiled)
-    backend = device.client
-    options = xc.CompileOptions()
-    options.device_assignment = xc.DeviceAssignment.create(np.array([[device.id]]))
+    def __init__(self, compiled):
+        from jax.experimental import serialize_executable as serial
 
-    class _Loader(serial._JaxPjrtUnpickler):
-        def persistent_load(self, pid):
-            if pid[0] == "device":
-                return device
-            if pid[0] == "exec":
-                devices = xc.DeviceList((device,))
-                return backend.deserialize_executable(pid[1], devices, compile_options=options)
-            return super().persistent_load(pid)
+        self.serial = serial
+        self.data, self.in_tree, self.out_tree = serial.serialize(compiled)
+        if len(compiled.runtime_executable().local_devices()) != 1:
+            raise ValueError("only a one-device executable can be loaded for another device")
 
-    unloaded, args_info, no_kwargs = _Loader(io.BytesIO(data), backend, [device]).load()
-    return jax.stages.Compiled(
-        unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
-    )
+    def to(self, devices) -> list:
+        return [self.load(d) for d in devices]
+
+    def load(self, device):
+        from jax._src.lib import xla_client as xc
+
+        backend = device.client
+        options = xc.CompileOptions()
+        options.device_assignment = xc.DeviceAssignment.create(np.array([[device.id]]))
+
+        class _Loader(self.serial._JaxPjrtUnpickler):
+            def persistent_load(self, pid):
+                if pid[0] == "device":  # the one device it was compiled for
+                    return device
+                if pid[0] == "exec":
+                    devices = xc.DeviceList((device,))
+                    return backend.deserialize_executable(pid[1], devices, compile_options=options)
+                return super().persistent_load(pid)
+
+        unloaded, args_info, no_kwargs = _Loader(io.BytesIO(self.data), backend, [device]).load()
+        loaded = jax.stages.Compiled(
+            unloaded.load(),
+            [],
+            self.in_tree.unflatten(args_info),
+            self.out_tree,
+            no_kwargs=no_kwargs,
+        )
+        if loaded.runtime_executable().local_devices() != [device]:
+            raise RuntimeError(f"the reloaded executable is not bound to {device}")
+        return loaded
+
+
+def _retarget(compiled, device):
+    """`compiled` (a one-device executable) loaded for `device`, without compiling it again."""
+    return _Retargeter(compiled).load(device)
 
 
 @dataclasses.dataclass(frozen=True)

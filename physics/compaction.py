@@ -170,13 +170,14 @@ def run_groups(chunk, lanes, batch, widths):
 def run_slabs(chunk, lanes, batch, slab, last):
     """Run a wide batch down to one slab of live lanes, then hand them to `last`.
 
-    The wide phase of ``"groups"``. While over half its lanes live (a first generation's first
-    chunk) the batch runs whole. Then the live lanes are packed first and chunks run over the
-    first ceil(live / `slab`) slabs of `slab` lanes, repacking once one slab fewer would do. When
-    the live lanes fit one slab they are gathered into a batch of `slab` lanes that ``last`` runs
-    to the end. However wide the batch, this compiles the dynamics twice (whole and slab); the
-    halving batches it replaces compiled one copy per size (2b episode at 1,048,576 lanes: 9.6 s
-    of compile, now 2.8 s; 1,024 lanes: 1.4 s; ``benchmarks/compile_scaling.py``).
+    The wide phase of ``"groups"``. While over half its (padded) lanes live, as in a first
+    generation's first chunk, the batch runs whole. Then the live lanes are packed first and
+    chunks run over the first ceil(live / `slab`) slabs of `slab` lanes, repacking once a quarter
+    of those lanes (at least a slab's worth) is done. When the live lanes fit one slab they are
+    gathered into a batch of `slab` lanes that ``last`` runs to the end. However wide the batch,
+    this compiles the dynamics twice (whole and slab) besides ``last``'s copies; the halving
+    batches it replaces compiled one copy per size (2b solve at 1,048,590 lanes: 12.1 s of
+    compile, now 6.6 s; 1,050 lanes: 4.9 s; ``benchmarks/compile_scaling.py``).
     """
     padded = -(-batch // slab) * slab
 
@@ -200,7 +201,9 @@ def run_slabs(chunk, lanes, batch, slab, last):
         order = jnp.argsort(ln["done"], stable=True)  # live lanes first
         ln = jax.tree.map(lambda x: x[order], ln)
         needed = (_live(ln) + slab - 1) // slab
-        floor = (needed - 1) * slab
+        # Repack once a quarter of the covered lanes (at least one slab) is done: a few repacks
+        # of the whole batch (each sorts every lane) where one per freed slab could be hundreds.
+        floor = needed * slab - jnp.maximum(slab, (needed * slab) // 4)
         return jax.lax.while_loop(
             lambda ln: _live(ln) > floor,
             lambda ln: jax.lax.fori_loop(0, needed, one_slab, ln),

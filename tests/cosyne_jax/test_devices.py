@@ -65,23 +65,40 @@ def test_bad_device_counts_are_named():
 def test_an_executable_is_loaded_for_another_device_not_compiled_again(monkeypatch):
     import jax.numpy as jnp
 
-    first, second = jax.devices()[:2]
+    first, second, third = jax.devices()[:3]
     f = jax.jit(lambda x, k: jnp.sin(x) * jax.random.uniform(k, x.shape) + x.sum())
     x = np.linspace(-3.0, 3.0, 37, dtype=np.float32)
-    a0 = jax.device_put((x, jax.random.key(3)), first)
-    a1 = jax.device_put((x, jax.random.key(3)), second)
-    compiled = f.lower(*a0).compile()
+    args = [jax.device_put((x, jax.random.key(3)), d) for d in (first, second, third)]
+    compiled = f.lower(*args[0]).compile()
     moved = devices._retarget(compiled, second)
-    out0, out1 = compiled(*a0), moved(*a1)
+    assert moved.runtime_executable().local_devices() == [second]
+    out0, out1 = compiled(*args[0]), moved(*args[1])
     assert out1.devices() == {second} and out0.devices() == {first}
     np.testing.assert_array_equal(np.asarray(out0), np.asarray(out1))
 
     # A split program compiles once, for its first device, and loads that for the others.
-    calls = []
-    real = devices._retarget
-    monkeypatch.setattr(devices, "_retarget", lambda c, d: calls.append(d) or real(c, d))
-    lowered = devices._Lowered(
-        devices.Split(f, 3, True), [a0, a1, jax.device_put(a0, jax.devices()[2])]
-    )
-    exes = lowered.compile().exes
-    assert calls == [second, jax.devices()[2]] and len(exes) == 3
+    loads = []
+    real = devices._Retargeter.load
+    monkeypatch.setattr(devices._Retargeter, "load", lambda r, d: loads.append(d) or real(r, d))
+    exes = devices._Lowered(devices.Split(f, 3, True), args).compile().exes
+    assert loads == [second, third]
+    assert [e.runtime_executable().local_devices() for e in exes] == [[first], [second], [third]]
+
+
+def test_a_backend_that_cannot_reload_compiles_each_device_with_a_warning(monkeypatch):
+    import jax.numpy as jnp
+
+    def refuse(self, compiled):
+        raise NotImplementedError("no serialisation here")
+
+    monkeypatch.setattr(devices._Retargeter, "__init__", refuse)
+    monkeypatch.setattr(devices, "_WARNED", [])
+    f = jax.jit(lambda x: jnp.cos(x) * 2.0)
+    args = [jax.device_put((np.arange(5, dtype=np.float32),), d) for d in jax.devices()[:2]]
+    with pytest.warns(RuntimeWarning, match="compiling it for each device instead"):
+        exes = devices._Lowered(devices.Split(f, 2, True), args).compile().exes
+    outs = [np.asarray(e(*a)) for e, a in zip(exes, args, strict=True)]
+    np.testing.assert_array_equal(outs[0], outs[1])
+    assert [e.runtime_executable().local_devices() for e in exes] == [
+        [d] for d in jax.devices()[:2]
+    ]
