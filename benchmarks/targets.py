@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import socket
@@ -99,6 +100,8 @@ def _rows(folder: Path):
 
 
 def _row(name, value, target, met, unit, command, **details) -> dict:
+    if value is not None and not math.isfinite(value):  # e.g. a C reference that printed nothing
+        value, met = None, None
     shown = "not measured" if value is None else f"{value:.2f} {unit}".strip()
     verdict = {True: "met", False: "MISSED", None: "-"}[met]
     print(f"  {name:58s} {shown:>16s}   target {target:12s} {verdict}", flush=True)
@@ -314,6 +317,8 @@ def main(argv=None) -> int:
         )
     if args.c_reference and not os.access(args.c_reference, os.X_OK):
         ap.error(f"--c-reference: {args.c_reference} is not an executable file")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     rows, failures = [], {}
     with tempfile.TemporaryDirectory(prefix="cosyne-jax-bench-") as tmp:
         for name in chosen:
