@@ -156,90 +156,47 @@ def throughput(args, scratch: Path) -> list[dict]:
     return res
 
 
-def devices(args, scratch: Path) -> list[dict]:
+def _one_and_two(label: str, command: str, run) -> tuple[dict, list[dict]]:
+    """``run(n)`` (returns wall seconds, rows) on 1 and 2 devices: speed-up and equality rows."""
     walls, rows = {}, {}
     for n in (1, 2):
+        walls[n], rows[n] = run(n)
+    same = rows[1] is not None and rows[1] == rows[2]
+    speedup = walls[1] / walls[2]
+    return walls, [
+        _row(f"{label}: speed-up with 2 devices", speedup, ">= 1.6x", speedup >= 1.6, "x",
+             command, wall_1=walls[1], wall_2=walls[2]),
+        _row(f"{label}: same results on 1 and 2 devices", float(same), "1 (equal)", same, "",
+             command),
+    ]  # fmt: skip
+
+
+def devices(args, scratch: Path) -> list[dict]:
+    def run(n):
         folder = scratch / f"reproduce_{n}"
         cmd = ["reproduce", "--methods", "cosyne", "--seeds", "50", "--devices", str(n)]
-        walls[n] = _timed(_cli(*cmd, "--out", str(folder)))
-        rows[n] = _rows(folder)
+        return _timed(_cli(*cmd, "--out", str(folder))), _rows(folder)
+
     command = "COSYNE_JAX_CACHE=off cosyne-jax reproduce --methods cosyne --seeds 50 --devices N"
-    same = rows[1] is not None and rows[1] == rows[2]
-    return [
-        _row(
-            "reproduce --seeds 50, cold, one device: wall",
-            walls[1],
-            "<= 20 s",
-            walls[1] <= 20,
-            "s",
-            command,
-        ),
-        _row(
-            "reproduce --seeds 50: speed-up with 2 devices",
-            walls[1] / walls[2],
-            ">= 1.6x",
-            walls[1] / walls[2] >= 1.6,
-            "x",
-            command,
-            wall_1=walls[1],
-            wall_2=walls[2],
-        ),
-        _row(
-            "reproduce --seeds 50: same numbers on 1 and 2 devices",
-            float(same),
-            "1 (equal)",
-            same,
-            "",
-            command,
-        ),
-    ]
+    walls, compared = _one_and_two("reproduce --seeds 50", command, run)
+    wall = _row("reproduce --seeds 50, cold, one device: wall", walls[1], "<= 20 s",
+                walls[1] <= 20, "s", command)  # fmt: skip
+    return [wall, *compared]
 
 
 def _sweep(folder: Path, seeds: int, *extra) -> list[str]:
-    return _cli(
-        "sweep",
-        "--task",
-        "2b",
-        "--grid",
-        *GRID,
-        "--seeds",
-        str(seeds),
-        "--out",
-        str(folder),
-        *extra,
-    )
+    grid = ["--task", "2b", "--grid", *GRID, "--seeds", str(seeds), "--out", str(folder)]
+    return _cli("sweep", *grid, *extra)
 
 
 def sweep_devices(args, scratch: Path) -> list[dict]:
-    walls, rows = {}, {}
-    for n in (1, 2):
+    def run(n):
         folder = scratch / f"sweep_{n}"
-        walls[n] = _timed(_sweep(folder, args.sweep_seeds, "--devices", str(n)))
-        rows[n] = _rows(folder)
-    command = (
-        f"cosyne-jax sweep --task 2b --grid <64 configs> --seeds {args.sweep_seeds} --devices N"
-    )
-    same = rows[1] == rows[2]
-    return [
-        _row(
-            "64-config sweep: speed-up with 2 devices",
-            walls[1] / walls[2],
-            ">= 1.6x",
-            walls[1] / walls[2] >= 1.6,
-            "x",
-            command,
-            wall_1=walls[1],
-            wall_2=walls[2],
-        ),
-        _row(
-            "64-config sweep: same results on 1 and 2 devices",
-            float(same),
-            "1 (equal)",
-            same,
-            "",
-            command,
-        ),
-    ]
+        return _timed(_sweep(folder, args.sweep_seeds, "--devices", str(n))), _rows(folder)
+
+    seeds = args.sweep_seeds
+    command = f"cosyne-jax sweep --task 2b --grid <64 configs> --seeds {seeds} --devices N"
+    return _one_and_two("64-config sweep", command, run)[1]
 
 
 def hosts(args, scratch: Path) -> list[dict]:

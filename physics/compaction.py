@@ -61,6 +61,19 @@ def _live(ln):
     return jnp.sum(~ln["done"]).astype(jnp.int32)
 
 
+def _padded(lanes: dict, batch: int, padded: int, index: str) -> dict:
+    """`lanes` padded to `padded` with done copies of lane 0, each lane's position in `index`."""
+
+    def pad(x, fill):
+        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
+        return jnp.concatenate([x, extra]) if padded > batch else x
+
+    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
+    lanes["done"] = pad(lanes["done"][:batch], True)
+    lanes[index] = jnp.arange(padded, dtype=jnp.int32)
+    return lanes
+
+
 def run_buckets(chunk, lanes, sizes, last=None):
     """Run to the end, live lanes gathered into the smallest static size that holds them.
 
@@ -115,14 +128,7 @@ def run_groups(chunk, lanes, batch, widths):
     """
     widest = widths[0]
     padded = -(-batch // widest) * widest
-
-    def pad(x, fill):
-        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
-        return jnp.concatenate([x, extra]) if padded > batch else x
-
-    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
-    lanes["done"] = pad(lanes["done"][:batch], True)
-    lanes["index"] = jnp.arange(padded, dtype=jnp.int32)
+    lanes = _padded(lanes, batch, padded, "index")
     width_arr = jnp.asarray(widths, jnp.int32)
 
     def branch(width):
@@ -180,14 +186,7 @@ def run_slabs(chunk, lanes, batch, slab, last):
     compile, now 6.6 s; 1,050 lanes: 4.9 s; ``benchmarks/compile_scaling.py``).
     """
     padded = -(-batch // slab) * slab
-
-    def pad(x, fill):
-        extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
-        return jnp.concatenate([x, extra]) if padded > batch else x
-
-    lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
-    lanes["done"] = pad(lanes["done"][:batch], True)
-    lanes["slab_index"] = jnp.arange(padded, dtype=jnp.int32)
+    lanes = _padded(lanes, batch, padded, "slab_index")
 
     def one_slab(g, ln):
         start = g * slab
