@@ -127,7 +127,11 @@ class NeuronRecurrent(_Masked):
         a = carry.astype(weights.dtype)
         for _ in range(self.relax):
             a = jax.nn.sigmoid(drive + fixed_order.matvec(w_rec, a)) * mask
-        return a.astype(carry.dtype), a[jnp.argmax(mask > 0.5)]
+        # The first active unit as a one-hot sum, not a[argmax(mask)]: an integer index traced
+        # under the solver check's jax.enable_x64 fails to lower (int64 inside an int32 program).
+        # One nonzero term, so the sum is exact.
+        first = mask * (jnp.cumsum(mask) == 1)
+        return a.astype(carry.dtype), fixed_order.total(first * a)
 
     def compact(self, weights) -> tuple[networks.FullyRecurrent, np.ndarray]:
         """The plain network of the active units, in slot order (the output unit first)."""

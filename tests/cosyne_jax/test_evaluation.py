@@ -91,3 +91,32 @@ def test_verify_takes_the_first_candidate_that_passes(solver, per_seed):
     # candidate (its solvers were not hits, so they are not looked at); seed 2: both rejected.
     np.testing.assert_array_equal(chosen, [1, -1, -1])
     np.testing.assert_array_equal(rejected, [1, 0, 2])
+
+
+def _every_network_family():
+    """One (strategy, network, task) per network class any method evolves, on a task it is for."""
+    from cosyne_jax import cmaes, cne, ep, esp, rwg, sane
+
+    seen, out = set(), []
+    builds = [(m.make, t, {}) for m in (rwg, cne, esp, sane, cmaes) for t in ("1a", "1b", "2b")]
+    builds += [(ep.make, "2a", {}), (cmaes.make, "2b", {"network": "hidden"})]
+    builds += [(rwg.make, "1b", {"network": "esp"}), (sane.make, "2b", {})]
+    for make, name, options in builds:
+        task = tasks.make(name)
+        strategy, net = make(task, **options)
+        key = (type(net).__name__, name[0], getattr(net, "num_hidden", None))
+        if key not in seen:
+            seen.add(key)
+            out.append(pytest.param(strategy, net, task, id=f"{type(net).__name__}-{name}"))
+    return out
+
+
+@pytest.mark.parametrize(("strategy", "net", "task"), _every_network_family())
+def test_the_check_lowers_for_every_network_family(strategy, net, task):
+    # The check traces the network under jax.enable_x64 inside a float32 program: an integer
+    # index there (a[argmax(mask)] in the recurrent neuron network) failed to lower, and every
+    # ESP / CNE / SANE run on 1b and 2b stopped at its first compile.
+    spec = solve.SolveSpec(strategy, net, task)
+    weights = jnp.zeros((net.num_weights,), jnp.float32)
+    check = jax.jit(lambda p, w: evaluation.balances_alone(spec, p, w))
+    check.lower(task.default_params(), weights)
