@@ -1,6 +1,7 @@
 """The whole neuroevolution comparison of Tables 1-4: every method x row x seeds, timed.
 
-    python benchmarks/comparison.py --out DIR [--seeds 50] [--rows ...] [--methods paper] [--jobs J]
+    python benchmarks/comparison.py --out DIR [--seeds N|A:B] [--rows ...] [--methods paper]
+        [--jobs J]
 
 Runs ``cosyne-jax reproduce`` (compilation included, a fresh compilation cache unless
 ``--warm``) and prints, per cell, our mean beside the paper's with their ratio (the fidelity
@@ -23,7 +24,7 @@ from pathlib import Path
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--seeds", default="50", help="N (runs 0 to N-1) or A:B, as reproduce takes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rows", default="1a,1b,2a,2b,2b-damping")
     ap.add_argument("--methods", default="paper")
@@ -35,7 +36,7 @@ def main() -> int:
     if not args.warm:
         env["COSYNE_JAX_CACHE"] = tempfile.mkdtemp(prefix="cosyne-jax-cache-")
     cmd = [sys.executable, "-m", "experiments.cli", "reproduce", "--out", str(out)]
-    cmd += ["--seeds", str(args.seeds), "--seed", str(args.seed), "--rows", args.rows]
+    cmd += ["--seeds", args.seeds, "--seed", str(args.seed), "--rows", args.rows]
     cmd += ["--methods", args.methods]
     if args.jobs is not None:
         cmd += ["--jobs", str(args.jobs)]
