@@ -150,7 +150,10 @@ def test_a_rejected_candidate_lets_the_run_go_on(monkeypatch, fitness, budget):
     # Every candidate fails the check: the runs never solve, each rejection is counted, and
     # the generations it happened in count in full, so the runs spend the whole budget.
     monkeypatch.setattr(evaluation, "balances_alone", lambda spec, p, w: jnp.array(False))
-    spec = solve.SolveSpec(STRAT, NET, TASK, fitness, episode_chunk=32)  # a program of its own
+    # Solvers at 2,000 steps: once found they balance every generation, and at 100,000 steps
+    # those episodes were most of the suite's time for this test.
+    short = tasks.make("1a", solve_steps=2_000)
+    spec = solve.SolveSpec(STRAT, NET, short, fitness, episode_chunk=32)  # a program of its own
     run = solve.prepare(KEYS[:2], spec, max_evaluations=budget)
     carry = solve.run_jit(spec, *run.args, jnp.int32(solve.GEN_LIMIT))
     solve.run_jit.clear_cache()
