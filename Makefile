@@ -20,9 +20,12 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/cosyne-jax demo
 
-# The notebooks run too (nbmake), shrunk by COSYNE_JAX_SMALL=1 to a few seeds each.
+# The notebooks run too (nbmake), shrunk by COSYNE_JAX_SMALL=1 to a few seeds each. They are
+# among the longest items, so they go first, and idle workers take queued tests from busy ones
+# (worksteal): the long items no longer end the run on one worker while the other waits.
 test: $(STAMP)
-	COSYNE_JAX_SMALL=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q --nbmake tests notebooks
+	COSYNE_JAX_SMALL=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist worksteal -q \
+		--nbmake notebooks tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
