@@ -117,6 +117,20 @@ def run_buckets(chunk, lanes, sizes, last=None):
     return jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
 
 
+def _block_step(chunk, width):
+    """``(g, lanes) -> lanes`` with block g (lanes g * width to (g + 1) * width - 1) advanced."""
+
+    def step(g, ln):
+        start = g * width
+        sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
+        sub = chunk(sub)
+        return jax.tree.map(
+            lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
+        )
+
+    return step
+
+
 def run_groups(chunk, lanes, batch, widths):
     """Run to the end, live lanes packed first and simulated in groups of a few static widths.
 
@@ -139,17 +153,9 @@ def run_groups(chunk, lanes, batch, widths):
             # lane (a narrower width may then be cheaper; few lanes are left to finish).
             floor = jnp.where(n_live > widest, (needed - 1) * width, n_live - 1)
 
-            def one_group(g, ln):
-                start = g * width
-                sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
-                sub = chunk(sub)
-                return jax.tree.map(
-                    lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
-                )
-
             return jax.lax.while_loop(
                 lambda ln: _live(ln) > floor,
-                lambda ln: jax.lax.fori_loop(0, needed, one_group, ln),
+                lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, width), ln),
                 ln,
             )
 
@@ -188,14 +194,6 @@ def run_slabs(chunk, lanes, batch, slab, last):
     padded = -(-batch // slab) * slab
     lanes = _padded(lanes, batch, padded, "slab_index")
 
-    def one_slab(g, ln):
-        start = g * slab
-        sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, slab), ln)
-        sub = chunk(sub)
-        return jax.tree.map(
-            lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
-        )
-
     def repack(ln):
         order = jnp.argsort(ln["done"], stable=True)  # live lanes first
         ln = jax.tree.map(lambda x: x[order], ln)
@@ -205,7 +203,7 @@ def run_slabs(chunk, lanes, batch, slab, last):
         floor = needed * slab - jnp.maximum(slab, (needed * slab) // 4)
         return jax.lax.while_loop(
             lambda ln: _live(ln) > floor,
-            lambda ln: jax.lax.fori_loop(0, needed, one_slab, ln),
+            lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, slab), ln),
             ln,
         )
 
