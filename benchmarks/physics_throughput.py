@@ -1,13 +1,15 @@
 """Physics throughput: simulated control steps per second, beside the C reference simulator.
 
     python benchmarks/physics_throughput.py [--json OUT] [--c-reference PATH/TO/sim_fast]
+        [--networks]
 
 Times (compile reported apart) a double-pole batch driven by a fixed linear controller (a discrete
 LQR gain, force = 10 tanh(W . s), failed carts frozen by a mask), for batches of
 1, 64, 1024 and 16,384 carts in float32 and float64. Then the mixed-batch test of the episode
 runner: 2,048 networks of which one balances 100,000 steps and the rest fail early, against
 that one alone; and a first generation of 65,536 random 2b networks (growing chunks against
-fixed 64-decision chunks).
+fixed 64-decision chunks). ``--networks`` adds each network family's decisions per second
+alone, beside the physics alone (``network_cost``).
 With --c-reference it runs a C simulator of the same equations that you built yourself (not part
 of this repository; it must take the same arguments as this script passes it) in the same process
 tree, one core and two, and prints each JAX figure as a ratio to it.
@@ -172,6 +174,47 @@ def random_population(batch=65_536):
     return out
 
 
+def network_cost(batch=1024, decisions=2000):
+    """Decisions per second of each network family alone beside the physics alone (float32).
+
+    The networks the methods evolve for 2b, fed fixed random observations (one per lane) with
+    their activations carried, at ``batch`` lanes: the C reference's linear controller is a small
+    part of its step, but an ESP-lineage network of 9 recurrent units (CNE's largest on 2b, two
+    relaxation passes) costs more than the double pole's RK4 steps do here.
+    """
+    from cosyne_jax import networks, neuron_nets
+
+    task = tasks.make("2b")
+    nets = {
+        "CoSyNE one-unit (2b)": networks.for_task(task),
+        "ESP-lineage recurrent, 5 units (2b)": neuron_nets.NeuronRecurrent(task.obs_size, 5),
+        "ESP-lineage recurrent, 9 units (2b)": neuron_nets.NeuronRecurrent(task.obs_size, 9),
+    }
+    k_w, k_obs = jax.random.split(jax.random.key(0))
+    obs = jax.random.uniform(k_obs, (batch, task.obs_size), minval=-1, maxval=1)
+    out = {}
+    for label, net in nets.items():
+        w = jax.random.uniform(k_w, (batch, net.num_weights), minval=-1, maxval=1)
+        if isinstance(net, neuron_nets.NeuronRecurrent):
+            w = w.at[:, net.num_genes :].set(1.0)  # every unit active
+
+        def lane(w, o, net=net):
+            body = lambda c, _: (net.apply(w, c, o)[0], None)
+            return jax.lax.scan(body, net.init_carry(), None, length=decisions)[0]
+
+        _, run_s = time_call(jax.jit(jax.vmap(lane)), w, obs)
+        out[label] = batch * decisions / run_s
+    physics = throughput([batch], ["float32"], batch * decisions)[0]["steps_per_s"]
+    out["physics alone (linear controller)"] = physics
+    for label, rate in out.items():
+        print(
+            f"{label:40s} {rate / 1e6:7.2f} M decisions/s at {batch} lanes "
+            f"({rate / physics:.2f}x the physics)",
+            flush=True,
+        )
+    return out
+
+
 def c_reference(path):
     out = {}
     for threads in (1, 2):
@@ -196,6 +239,7 @@ def main(argv=None):
     ap.add_argument("--dtypes", default="float32,float64")
     ap.add_argument("--total-steps", type=int, default=4_000_000)
     ap.add_argument("--skip-mixed", action="store_true")
+    ap.add_argument("--networks", action="store_true", help="also time each network family alone")
     args = ap.parse_args(argv)
     print(
         f"jax {jax.__version__} on {jax.devices()[0].platform}, {os.cpu_count()} CPU(s); "
@@ -219,6 +263,8 @@ def main(argv=None):
     if not args.skip_mixed:
         result["mixed_batch"] = mixed_batch()
         result["random_population"] = random_population()
+    if args.networks:
+        result["network_cost"] = network_cost()
     if args.json:
         write_json_atomic(args.json, result)
         print(f"wrote {args.json}")

@@ -25,6 +25,12 @@ Array = jax.Array
 
 # Above this fan-in an unrolled sum makes large programs; none of the paper's networks comes near.
 MAX_TERMS = 256
+# matvec's rows per block. Measured on one core (float32, 1,024 lanes, a 9-unit ESP-lineage
+# recurrent network alone; python benchmarks/physics_throughput.py --networks): XLA's CPU code
+# for the product as one (lanes, rows) array is 4-5x slower per row at 9 rows than at 8; in
+# blocks of 4 the network runs about 2x faster, and a CNE 2b generation of 21,000 networks
+# 1.17x (24.5 s -> 21.0 s; blocks of 2: 21.7 s), with the same numbers.
+ROW_BLOCK = 4
 
 
 def _check(n: int, what: str) -> None:
@@ -47,10 +53,18 @@ def total(x: Array) -> Array:
 
 
 def matvec(m: Array, v: Array) -> Array:
-    """``m @ v`` for m of shape (..., K) and v of shape (K,), each row summed in order."""
+    """``m @ v`` for m of shape (..., K) and v of shape (K,), each row summed in order.
+
+    More than ``ROW_BLOCK`` rows are computed a block at a time and joined: each row's sum is
+    the same, term for term, so only the speed changes.
+    """
     if m.shape[-1] != v.shape[-1]:
         raise ValueError(f"matvec: m has {m.shape[-1]} columns but v has {v.shape[-1]} entries")
     _check(v.shape[-1], "matvec")
+    rows = m.shape[-2] if m.ndim >= 2 else 1
+    if rows > ROW_BLOCK:
+        blocks = [matvec(m[..., i : i + ROW_BLOCK, :], v) for i in range(0, rows, ROW_BLOCK)]
+        return jnp.concatenate(blocks, axis=-1)
     if v.shape[-1] == 0:
         return jnp.zeros(m.shape[:-1], jnp.result_type(m, v))
     acc = m[..., 0] * v[0]

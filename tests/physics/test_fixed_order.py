@@ -22,6 +22,20 @@ def test_products_equal_their_definitions(rng):
     assert fixed_order.matvec(jnp.zeros((2, 0)), jnp.zeros(0)).shape == (2,)
 
 
+@pytest.mark.parametrize("rows", [1, fixed_order.ROW_BLOCK, fixed_order.ROW_BLOCK + 1, 9, 13])
+def test_matvec_in_row_blocks_sums_each_row_in_order(rng, rows):
+    # Each row against a float32 sum written out term by term: the blocks change no bit, and
+    # rows keep their order across block boundaries (batched, as a vmapped network calls it).
+    m = rng.standard_normal((6, rows, 5)).astype(np.float32)
+    v = rng.standard_normal(5).astype(np.float32)
+    want = m[..., 0] * v[0]
+    for j in range(1, 5):
+        want = (want + m[..., j] * v[j]).astype(np.float32)
+    got = jax.jit(jax.vmap(fixed_order.matvec, in_axes=(0, None)))(m, v)
+    assert got.shape == (6, rows)
+    np.testing.assert_array_equal(np.asarray(got), want)
+
+
 def test_bad_shapes_name_the_function():
     with pytest.raises(ValueError, match="matvec: m has 3 columns but v has 4"):
         fixed_order.matvec(jnp.zeros((2, 3)), jnp.zeros(4))
