@@ -10,12 +10,13 @@ the cell's episodes simulate: fitness episodes, the damping rows' standard test 
 generation's best, the solver check and the generalization test. A failing episode's decisions
 are counted up to and including the failing one; lanes a chunked episode runs past their end are
 not, so the count is the work any simulator must do to run the cell, whatever its speed. It
-prints decisions per run and per evaluation, this build's wall time per run (compile apart), and
-the seconds 50 runs would take at the C reference's rate: a lower bound on the cell's cost on
-this machine for any implementation of the same equations that runs the same episodes (and a
-loose one: the C reference's controller is a linear map, far cheaper than a 9-unit recurrent
-network). ``--every K`` adds a line per K generations (live runs, decisions per evaluation and
-per second), which shows where in a run the work goes.
+prints decisions per run and per evaluation, this build's wall time per run (compile apart,
+timed in a run of its own without the counting), and the seconds 50 runs would take at the C
+reference's rate: a lower bound on the cell's cost on this machine for any implementation of the
+same equations that runs the same episodes (and a loose one: the C reference's controller is a
+linear map, far cheaper than a 9-unit recurrent network). ``--every K`` adds a line per K
+generations of the counting run (live runs, decisions per evaluation and per second, the
+counting's host round trips included), which shows where in a run the work goes.
 
 ``--c-reference`` times the C simulator of the same equations (a build of your own, as
 ``benchmarks/physics_throughput.py`` takes) on one core; ``--c-rate`` gives its rate instead.
@@ -65,6 +66,16 @@ def _seeds(text: str) -> tuple[int, int]:
     return int(first), int(last) - int(first)
 
 
+def _compiled(spec, run, counting: bool):
+    """The solve's program, compiled with ``episode.run`` counting decisions or not."""
+    episode.run = _counting_run if counting else _run
+    jax.clear_caches()  # a cached trace would keep the other ``episode.run``
+    try:
+        return solve.program(spec, run.params).lower(*run.args, jnp.int32(0)).compile()
+    finally:
+        episode.run = _run
+
+
 def measure(
     row: str, method: str, first: int, count: int, max_evals: int | None, log_every: int = 0
 ) -> dict:
@@ -75,8 +86,17 @@ def measure(
     keys = solve.seed_keys(0, count, first)
     spec = solve.SolveSpec(strategy, net, task, fitness=fitness)
     run = solve.prepare(keys, spec, max_evaluations=budget, hparams=hparams, params=params)
-    exe = solve.program(spec, run.params).lower(*run.args, jnp.int32(0)).compile()
     _, hp, ph, limit = run.args
+
+    # Timed without the counting callback (a host round trip per batch of episodes, which
+    # costs several times the simulation on the cheap cells), then run again to count.
+    plain = _compiled(spec, run, counting=False)
+    t0 = time.perf_counter()
+    carry = solve.run_chunks(lambda c, g: plain(c, hp, ph, limit, g), run.carry, solve.GEN_LIMIT)
+    jax.block_until_ready(carry)
+    wall = time.perf_counter() - t0
+
+    exe = _compiled(spec, run, counting=True)
     _counted["decisions"] = 0.0
     windows = []
     mark = {"t": time.perf_counter(), "decisions": 0.0, "evaluations": 0.0}
@@ -94,17 +114,20 @@ def measure(
             print(
                 f"  generation {int(c.loop_count):5d}: {windows[-1]['live']} live, "
                 f"{d / max(e, 1):,.0f} decisions per evaluation, {d / max(dt, 1e-9) / 1e6:.2f} M "
-                "decisions/s",
+                "decisions/s (counting)",
                 flush=True,
             )
         mark.update(t=now, decisions=made, evaluations=evals)
 
-    t0 = time.perf_counter()
     advance = lambda c, g: exe(c, hp, ph, limit, g)
-    carry = solve.run_chunks(advance, run.carry, log_every or solve.GEN_LIMIT, on_chunk)
-    jax.block_until_ready(carry)
+    counted = solve.run_chunks(advance, run.carry, log_every or solve.GEN_LIMIT, on_chunk)
+    jax.block_until_ready(counted)
     jax.effects_barrier()
-    wall = time.perf_counter() - t0
+    same = np.array_equal(np.asarray(counted.evaluations), np.asarray(carry.evaluations))
+    if not same:
+        raise RuntimeError(
+            f"{row} {method}: the counting run's evaluations differ from the timed run's"
+        )
     res = solve.result(carry)
     evals = np.asarray(res.evaluations, np.float64)
     decisions = _counted["decisions"]
@@ -139,7 +162,6 @@ def main() -> int:
         from physics_throughput import c_reference
 
         c_rate = c_reference(args.c_reference)["threads_1"]
-    episode.run = _counting_run
     first, count = _seeds(args.seeds)
     rows = []
     for row in args.rows.split(","):
