@@ -8,8 +8,8 @@ batch in fixed-length chunks and, between chunks, hands the live lanes to one of
   batch sizes (B, then powers of ``bucket_factor`` down to ``min_bucket``), one compiled copy of
   the dynamics per size.
 * ``"groups"`` (the CPU): the live lanes are packed first and simulated a few (``group_sizes``:
-  16, 4, 1) at a time, the width of least estimated cost chosen at each repacking. On the CPU a
-  step costs nearly the same per lane at 16 lanes as at 1,024, and XLA compiles a small chunk
+  32, 8, 1) at a time, the width of least estimated cost chosen at each repacking. On the CPU a
+  step costs nearly the same per lane at 16-32 lanes as at 1,024, and XLA compiles a small chunk
   loop into one function (``physics.xla_cpu``), so groups compile a few copies of the dynamics
   whatever the batch and run no slower. A batch wider than ``group_batch`` (a sweep's) first
   runs whole while over half its lanes live, then as slabs of ``group_batch`` live lanes

@@ -68,6 +68,8 @@ class EpisodeConfig:
         (groups on the CPU backend when ``physics.xla_cpu`` is in effect, else buckets).
       group_sizes: the group widths, widest first, each dividing the widest; after each repacking
         the one with the least estimated cost for the live lanes is used (``GROUP_OVERHEAD``).
+        32, 8, 1: against 16, 4, 1 the same steps, ESP's and CNE's generations 1.1-1.3x faster
+        (their networks cost more per lane, so wider groups pay), CoSyNE's level.
       group_batch: with ``"groups"``, a batch of more lanes first runs whole while over half
         its lanes live, then its live lanes run in slabs of ``group_batch`` lanes until they
         fit one slab, which the group loop takes (``physics.compaction.run_slabs``): on a wide
@@ -86,7 +88,7 @@ class EpisodeConfig:
     bucket_factor: int = 4
     unroll: int = 1
     compaction: str = "auto"
-    group_sizes: tuple[int, ...] = (16, 4, 1)
+    group_sizes: tuple[int, ...] = (32, 8, 1)
     group_batch: int = 2048
 
     def __post_init__(self):
