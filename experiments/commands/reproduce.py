@@ -222,7 +222,7 @@ def run(args) -> int:
         names = ", ".join(f"{c.row} {c.method}" for c in heavy)
         print(
             f"note: {names} take hundreds of thousands of evaluations per run (the paper's "
-            "means); measured with 50 seeds on a 2-core machine: about 10 minutes for each RWG "
+            "means); measured with 50 seeds on one core: 7-20 minutes for each RWG "
             "cell, an hour or more for each CNE and SANE cell (docs/baselines.md)",
             flush=True,
         )
