@@ -13,6 +13,8 @@ population of N genomes of length G (rows), fitness maximised:
 * ``mutate_one_gene``: each row, with probability ``rate``, gets one random gene perturbed by
   Cauchy(scale) noise redrawn while |d| > cut (ESP's ``rndCauchy``: scale 0.3, cut 10).
 * ``deltify``: a burst around one genome: every gene of every row := best + Cauchy(scale).
+* ``distinct``: rows of distinct indices, each a uniformly random ordered draw (SANE's random
+  networks).
 
 Every kernel takes the PRNG key first, works on one population, and is vmapped outward (over
 ESP's subpopulations or over seeds). Gene masks (``gene_mask[G]``) restrict crossover cuts and
@@ -110,3 +112,25 @@ def deltify(
     """A burst: `num` copies of `best` (shape (G,)), each gene += truncated Cauchy(scale)."""
     noise = truncated_cauchy(key, (num, best.shape[-1]), scale, cut, best.dtype)
     return best[None, :] + noise
+
+
+def distinct(key: Array, num: int, size: int, count: int) -> Array:
+    """(count, size) rows of `size` distinct indices in [0, num), uniformly drawn and ordered.
+
+    Each row is the first `size` entries of a uniformly random permutation of [0, num), built by
+    the first `size` steps of a Fisher-Yates shuffle (position i swaps with a uniform j in
+    [i, num)). ``jax.random.permutation`` per row (a full shuffle by sorting) was 40x slower and
+    three quarters of a SANE generation's ask and tell (SANE draws its random networks with it).
+    """
+    picks = jax.random.randint(key, (size, count), jnp.arange(size)[:, None], num, jnp.int32)
+    slots = jnp.arange(num, dtype=jnp.int32)
+
+    def swap(i, perm):
+        j = picks[i][:, None]
+        value_j = jnp.take_along_axis(perm, j, axis=1)
+        value_i = jax.lax.dynamic_index_in_dim(perm, i, axis=1)
+        perm = jnp.where(slots[None, :] == j, value_i, perm)
+        return jax.lax.dynamic_update_index_in_dim(perm, value_j, i, axis=1)
+
+    perm = jax.lax.fori_loop(0, size, swap, jnp.broadcast_to(slots, (count, num)))
+    return perm[:, :size]

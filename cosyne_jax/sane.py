@@ -158,28 +158,6 @@ jax.tree_util.register_dataclass(
 )
 
 
-def distinct(key: Array, num: int, size: int, count: int) -> Array:
-    """(count, size) rows of `size` distinct indices in [0, num), uniformly drawn and ordered.
-
-    Each row is the first `size` entries of a uniformly random permutation of [0, num), built by
-    the first `size` steps of a Fisher-Yates shuffle (position i swaps with a uniform j in
-    [i, num)). ``jax.random.permutation`` per row (a full shuffle by sorting) was 40x slower and
-    three quarters of a SANE generation's ask and tell.
-    """
-    picks = jax.random.randint(key, (size, count), jnp.arange(size)[:, None], num, jnp.int32)
-    slots = jnp.arange(num, dtype=jnp.int32)
-
-    def swap(i, perm):
-        at_j = slots[None, :] == picks[i][:, None]
-        value_j = jnp.sum(jnp.where(at_j, perm, 0), axis=1)
-        value_i = jax.lax.dynamic_index_in_dim(perm, i, axis=1)
-        perm = jnp.where(at_j, value_i, perm)
-        return jax.lax.dynamic_update_index_in_dim(perm, value_j[:, None], i, axis=1)
-
-    perm = jax.lax.fori_loop(0, size, swap, jnp.broadcast_to(slots, (count, num)))
-    return perm[:, :size]
-
-
 def neuron_scores(members: Array, fitness: Array, num_neurons: int, top: int) -> Array:
     """Each neuron's mean of its `top` best network scores (fewer if it took part less, 0 if never).
 
@@ -233,7 +211,9 @@ class Sane:
         key_neurons, key_blueprints = jax.random.split(key)
         shape = (cfg.num_neurons, cfg.gene_length)
         neurons = operators.symmetric_uniform(key_neurons, shape, hparams.init_range)
-        blueprints = distinct(key_blueprints, cfg.num_neurons, cfg.network_size, cfg.num_blueprints)
+        blueprints = ga.distinct(
+            key_blueprints, cfg.num_neurons, cfg.network_size, cfg.num_blueprints
+        )
         members = jnp.zeros((cfg.evaluations, cfg.network_size), jnp.int32)
         return SaneState(
             neurons=neurons,
@@ -250,7 +230,7 @@ class Sane:
     def ask(self, key: Array, state: SaneState, hparams: SaneParams) -> tuple[Array, SaneState]:
         del hparams
         cfg = self.config
-        random = distinct(
+        random = ga.distinct(
             key, cfg.num_neurons, cfg.network_size, cfg.evaluations - cfg.num_blueprints
         )
         members = jnp.concatenate([state.blueprints, random], axis=0)

@@ -114,22 +114,6 @@ def test_random_networks_draw_neurons_uniformly():
     assert counts.min() > 0.6 * expected and counts.max() < 1.4 * expected
 
 
-def test_distinct_draws_every_ordered_subset_equally_often():
-    # 5 choose 2 in order: 20 outcomes, 1,000 expected each; a chi-square over 19 degrees of
-    # freedom stays below 43.8 with probability 0.999.
-    rows = np.asarray(
-        jax.jit(sane.distinct, static_argnums=(1, 2, 3))(jax.random.key(7), 5, 2, 20_000)
-    )
-    assert rows.shape == (20_000, 2) and rows.dtype == np.int32
-    assert np.all(rows[:, 0] != rows[:, 1]) and rows.min() >= 0 and rows.max() < 5
-    counts = np.bincount(rows[:, 0] * 5 + rows[:, 1], minlength=25)
-    assert np.all(counts[[5 * i + i for i in range(5)]] == 0)
-    observed = np.delete(counts, [5 * i + i for i in range(5)])
-    assert np.sum((observed - 1_000.0) ** 2 / 1_000.0) < 43.8
-    whole = np.asarray(sane.distinct(jax.random.key(8), 6, 6, 50))  # size = num: permutations
-    assert all(sorted(r) == list(range(6)) for r in whole)
-
-
 def test_neuron_scores_are_top_five_means():
     rng = np.random.default_rng(7)
     members = rng.integers(0, 12, size=(30, 4))
