@@ -25,6 +25,17 @@ os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 jax.config.update("jax_compilation_cache_dir", os.environ["COSYNE_JAX_TEST_CACHE"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 
+# The suite compiles hundreds of programs and runs most of them for a few generations, so LLVM's
+# optimisation passes cost it more than they save: level 0 ran tests/cosyne_jax's ESP, SANE,
+# CMA-ES and solve files in 203 s against 361 s at XLA's default (one core each, one sitting).
+# Optimisation changes how fast the code runs, not what it computes (no fast-math; FMA is off
+# under physics.xla_cpu's instruction-set cap), and the suite checks that: the subprocesses of
+# tests/experiments/test_hosts.py start with XLA's defaults and must write what this process
+# writes. Set the flag yourself (e.g. =2) to run the suite at another level.
+if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    flags = os.environ.get("XLA_FLAGS", "")
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
+
 # Four host devices, so that tests/cosyne_jax/test_devices.py can split runs over them; every
 # other test runs on the first (the device count is fixed when JAX starts, so it is set here).
 jax.config.update("jax_num_cpu_devices", 4)

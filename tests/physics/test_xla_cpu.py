@@ -85,3 +85,45 @@ def test_too_late_or_turned_off_falls_back_to_buckets():
     assert _fresh(late) == ["False", "False", "buckets", "True"]
     off = _fresh("import physics\n" + PROBE, COSYNE_JAX_XLA_TUNING="off")
     assert off == ["False", "False", "buckets", "True"]
+
+
+# Double-pole RK4 under random forces, each state through a 2b network: a digest of every bit.
+BITS = """
+import hashlib, sys
+import jax, jax.numpy as jnp, numpy as np
+import physics
+from cosyne_jax import networks
+from physics import cartpole, tasks
+jax.config.update("jax_enable_x64", True)
+task = tasks.make("2b")
+net = networks.for_task(task)
+rng = np.random.default_rng(7)
+digest = hashlib.sha256()
+for dtype in (np.float32, np.float64):
+    forces = jnp.asarray(rng.uniform(-2, 2, (64, 3000)), dtype)
+    states = jnp.asarray(rng.uniform(-0.05, 0.05, (64, 6)), dtype)
+    weights = jnp.asarray(rng.standard_normal((64, net.num_weights)), dtype)
+    roll = jax.vmap(lambda s, f: cartpole.rollout(task.default_params(), s, f))
+    traj = jax.jit(roll)(states, forces)
+    obs = jax.vmap(jax.vmap(task.observe))(traj)
+    act = lambda w, x: net.apply(w, net.init_carry(x.dtype), x)[1]
+    out = jax.jit(jax.vmap(lambda w, o: jax.vmap(lambda x: act(w, x))(o)))(weights, obs)
+    for a in (traj, out):
+        digest.update(np.ascontiguousarray(np.asarray(a)).tobytes())
+print(digest.hexdigest())
+"""
+
+
+def test_the_suites_optimisation_level_computes_xlas_default_bits():
+    # The suite runs XLA at optimisation level 0 (tests/conftest.py); a fresh process at XLA's
+    # defaults must give the same bits, float32 and float64.
+    here = subprocess.run(
+        [sys.executable, "-c", BITS],
+        env={**os.environ, "PYTHONPATH": ROOT},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert here.returncode == 0, here.stderr
+    assert "--xla_backend_optimization_level=0" in os.environ["XLA_FLAGS"]
+    assert _fresh(BITS) == here.stdout.split()
