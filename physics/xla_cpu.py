@@ -93,7 +93,7 @@ def apply() -> bool:
     Returns :func:`in_effect`. Does nothing when ``COSYNE_JAX_XLA_TUNING=off`` or when a JAX
     computation already ran in this process (XLA has read its flags by then).
     """
-    if os.environ.get("COSYNE_JAX_XLA_TUNING", "").lower() in ("off", "0", "false", "no"):
+    if turned_off():
         _state["in_effect"] = False
     elif backend_started():
         _state["in_effect"] = _state["in_effect"] or _threshold_set(os.environ.get("XLA_FLAGS", ""))
@@ -102,6 +102,11 @@ def apply() -> bool:
         os.environ["XLA_FLAGS"] = with_isa_cap(flags)
         _state["in_effect"] = True
     return _state["in_effect"]
+
+
+def turned_off() -> bool:
+    """Whether ``COSYNE_JAX_XLA_TUNING`` asks to leave JAX and XLA as installed."""
+    return os.environ.get("COSYNE_JAX_XLA_TUNING", "").lower() in ("off", "0", "false", "no")
 
 
 def in_effect() -> bool:
