@@ -1,7 +1,8 @@
 """cosyne_jax: CoSyNE (Gomez, Schmidhuber & Miikkulainen 2008, Section 4) in JAX.
 
 Modules: ``networks`` (controllers), ``operators`` (permutation, crossover, Cauchy mutation),
-``cosyne`` (the strategy and its presets), ``solve`` (the seed-batched generation loop),
+``cosyne`` (the strategy and its presets), ``solve`` (the seed-batched generation loop;
+its static spec and per-seed settings in ``solve_spec``),
 ``evosax_adapter`` (evosax strategies in the same loop; needs the optional extra ``peers`` only
 when a strategy is built), ``evosax_cosyne`` (CoSyNE behind evosax's population-based interface,
 for evosax loops; imports evosax, so import it by name: ``from cosyne_jax.evosax_cosyne import

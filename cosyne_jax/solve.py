@@ -8,9 +8,11 @@ simulation. The generation loop is a ``lax.while_loop`` that runs while any seed
 checkpoints) with identical results (``run_chunks``, shared with the experiment runner).
 
 The pieces, for callers that compile ahead or checkpoint (``experiments``): a static
-``SolveSpec``, ``prepare(keys, spec, ...) -> Prepared`` (validated inputs and a fresh carry),
-``run_jit(spec, carry, hparams, params, budget, generation_limit)`` (or ``program(spec, params)``,
-which splits the runs over ``spec.devices`` devices: ``cosyne_jax.devices``) and ``result(carry)``.
+``SolveSpec`` (``cosyne_jax.solve_spec``, with the per-seed layout of settings),
+``prepare(keys, spec, ...) -> Prepared`` (validated inputs and a fresh carry),
+``run_jit(spec, carry, hparams, params, budget, generation_limit)`` (or
+``program(spec, params)``, which splits the runs over ``spec.devices`` devices:
+``cosyne_jax.devices``) and ``result(carry)``.
 
 Evaluation counting (Section 5.3; docs/conventions.md): every episode counts, and a run stops at
 the first solver in evaluation order within its generation (``cosyne_jax.evaluation``).
@@ -27,71 +29,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import devices as devices_lib
-from cosyne_jax import evaluation, networks
-from physics import cartpole, checks, episode, gymnax_task
+from cosyne_jax import evaluation
+from cosyne_jax.solve_spec import SolveSpec, are_task_defaults, per_seed_hparams, per_seed_params
+from physics import cartpole, checks
 from physics import fitness as fitness_lib
 from physics.tasks import Task
 
 Array = jax.Array
 FITNESSES = fitness_lib.FITNESSES
 GEN_LIMIT = np.iinfo(np.int32).max
-
-
-@dataclasses.dataclass(frozen=True)
-class SolveSpec:
-    """Everything static about a solve (hashable; one compilation per spec), checked on creation.
-
-    Attributes:
-      strategy: an (init, ask, tell) strategy with ``num_weights`` and ``default_params()``.
-      network: the network spec whose weights the strategy evolves.
-      task: ``physics.tasks.make(...)``, or ``physics.gymnax_task.make(...)`` for any gymnax
-        environment (fitness: the episode return; solved: a return >= its target).
-      fitness: ``"standard"`` (steps balanced) or ``"damping"`` (Gruau et al., Table 4).
-      damping_variant: ``"state"`` or ``"observation"`` (G07), see ``physics.fitness.damping``.
-      episode_chunk: control steps per scan chunk between live-lane checks.
-      verify: check each candidate solver before the run counts as solved: on a pole task, it
-        must balance 100,000 steps again alone in float64 (``cosyne_jax.evaluation``); on a
-        gymnax task, average the target over the task's ``verify_episodes`` fresh episodes.
-      devices: split the runs over this many devices (``cosyne_jax.devices``; same numbers).
-    """
-
-    strategy: Any
-    network: Any
-    task: Task | gymnax_task.GymnaxTask
-    fitness: str = "standard"
-    damping_variant: str = "state"
-    episode_chunk: int = 64
-    verify: bool = True
-    devices: int = 1
-
-    def __post_init__(self):
-        checks.check_choice("fitness", self.fitness, FITNESSES)
-        checks.check_choice("damping variant", self.damping_variant, fitness_lib.DAMPING_VARIANTS)
-        checks.check_int("episode_chunk", self.episode_chunk, minimum=1)
-        checks.check_int("devices", self.devices, minimum=1, maximum=devices_lib.MAX_DEVICES)
-        if not isinstance(self.verify, bool):
-            raise TypeError(f"verify must be True or False, got {self.verify!r}")
-        if self.is_env and self.fitness != "standard":
-            raise ValueError(f"fitness on {self.task.name} is the episode return ('standard')")
-        networks.check_matches_task(self.network, self.task)
-        if self.strategy.num_weights != self.network.num_weights:
-            raise ValueError(
-                f"strategy evolves {self.strategy.num_weights} weights, network has "
-                f"{self.network.num_weights}"
-            )
-
-    @property
-    def is_env(self) -> bool:
-        """A gymnax environment rather than one of the paper's pole tasks."""
-        return isinstance(self.task, gymnax_task.GymnaxTask)
-
-    @property
-    def standard_config(self) -> episode.EpisodeConfig:
-        return episode.EpisodeConfig(max_steps=self.task.solve_steps, chunk=self.episode_chunk)
-
-    @property
-    def damping_config(self) -> episode.EpisodeConfig:
-        return fitness_lib.damping_config(self.damping_variant, chunk=self.episode_chunk)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,58 +86,6 @@ class SolveCarry:
 jax.tree_util.register_dataclass(
     SolveCarry, data_fields=[f.name for f in dataclasses.fields(SolveCarry)], meta_fields=[]
 )
-
-
-def _per_seed(tree, num_seeds, reference):
-    """Give every hyperparameter leaf a leading seed axis.
-
-    A leaf shaped like the strategy's default is shared (broadcast); one with an extra leading axis
-    of length S is per seed already. Comparing with the default, not guessing from the first axis,
-    keeps a vector hyperparameter of length S (e.g. CMA-ES's recombination weights) shared.
-    """
-
-    def leaf(x, ref):
-        x, shape = jnp.asarray(x), np.shape(ref)
-        if x.shape == shape:
-            return jnp.broadcast_to(x, (num_seeds, *shape))
-        if x.shape == (num_seeds, *shape):
-            return x
-        raise ValueError(
-            f"hyperparameter leaf of shape {x.shape}: expected {shape} (shared) or "
-            f"{(num_seeds, *shape)} (one per seed)"
-        )
-
-    try:
-        return jax.tree.map(leaf, tree, reference)
-    except (ValueError, TypeError) as err:
-        if "hyperparameter leaf" in str(err):
-            raise
-        raise ValueError(
-            f"hparams must have the structure of the strategy's default_params(): {err}"
-        ) from err
-
-
-def _are_defaults(task, params) -> bool:
-    default = task.default_params()
-    if jax.tree.structure(params) != jax.tree.structure(default):
-        return False
-    same = lambda a, b: np.shape(a) == np.shape(b) and bool(np.all(np.asarray(a) == np.asarray(b)))
-    return all(jax.tree.leaves(jax.tree.map(same, params, default)))
-
-
-def per_seed_params(params, num_seeds: int):
-    """Physics constants with a leading seed axis on every leaf (for sweeps over physics).
-
-    Shared constants (pole arrays of shape (N,), scalars) are returned as they are when nothing is
-    per seed; as soon as one leaf has a seed axis (pole arrays (S, N), scalars (S,)), every leaf
-    is broadcast to it (``physics.cartpole.broadcast``).
-    """
-    per_seed = cartpole.is_batched(params) or any(
-        np.ndim(getattr(params, f.name)) == 1
-        for f in dataclasses.fields(params)
-        if f.name not in ("pole_masses", "pole_half_lengths")
-    )
-    return cartpole.broadcast(params, num_seeds) if per_seed else params
 
 
 def _generation(spec: SolveSpec, hparams, params, max_evaluations, c: SolveCarry) -> SolveCarry:
@@ -361,12 +255,12 @@ def prepare(
     hparams = default if hparams is None else hparams
     if hasattr(strategy, "check_params"):
         strategy.check_params(hparams)
-    hparams = _per_seed(hparams, keys.shape[0], default)
+    hparams = per_seed_hparams(hparams, keys.shape[0], default)
     params = spec.task.default_params() if params is None else params
     if not spec.is_env:
         cartpole.check_params(params, num_poles=spec.task.num_poles)
         params = per_seed_params(params, keys.shape[0])
-    if _are_defaults(spec.task, params):
+    if are_task_defaults(spec.task, params):
         # The task's defaults are compiled in rather than passed: XLA then folds them, and the
         # episodes of a run compute the same bits in a batch of any size (with the constants as
         # arguments, 2 of 1,500 long 2b episodes ended elsewhere in a batch of 6,000).
