@@ -30,13 +30,17 @@ import numpy as np
 
 from cosyne_jax import devices as devices_lib
 from cosyne_jax import evaluation
-from cosyne_jax.solve_spec import SolveSpec, are_task_defaults, per_seed_hparams, per_seed_params
+from cosyne_jax.solve_spec import (  # noqa: F401 - FITNESSES, per_seed_params: re-exported
+    FITNESSES,
+    SolveSpec,
+    are_task_defaults,
+    per_seed_hparams,
+    per_seed_params,
+)
 from physics import cartpole, checks
-from physics import fitness as fitness_lib
 from physics.tasks import Task
 
 Array = jax.Array
-FITNESSES = fitness_lib.FITNESSES
 GEN_LIMIT = np.iinfo(np.int32).max
 
 

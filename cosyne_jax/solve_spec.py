@@ -75,14 +75,16 @@ class SolveSpec:
 
     @property
     def standard_config(self) -> episode.EpisodeConfig:
+        """The episodes of the standard fitness and of the 100,000-step solve test."""
         return episode.EpisodeConfig(max_steps=self.task.solve_steps, chunk=self.episode_chunk)
 
     @property
     def damping_config(self) -> episode.EpisodeConfig:
+        """The damping fitness's 1,000-step episodes, recording what its variant needs."""
         return fitness_lib.damping_config(self.damping_variant, chunk=self.episode_chunk)
 
 
-def per_seed_hparams(tree, num_seeds: int, reference):
+def per_seed_hparams(tree: Any, num_seeds: int, reference: Any) -> Any:
     """Give every hyperparameter leaf a leading seed axis.
 
     A leaf shaped like the strategy's default is shared (broadcast); one with an extra leading axis
@@ -111,7 +113,7 @@ def per_seed_hparams(tree, num_seeds: int, reference):
         ) from err
 
 
-def are_task_defaults(task, params) -> bool:
+def are_task_defaults(task: Task, params: cartpole.Params) -> bool:
     """Whether ``params`` equal ``task.default_params()`` leaf for leaf (shape and value)."""
     default = task.default_params()
     if jax.tree.structure(params) != jax.tree.structure(default):
@@ -120,7 +122,7 @@ def are_task_defaults(task, params) -> bool:
     return all(jax.tree.leaves(jax.tree.map(same, params, default)))
 
 
-def per_seed_params(params, num_seeds: int):
+def per_seed_params(params: cartpole.Params, num_seeds: int) -> cartpole.Params:
     """Physics constants with a leading seed axis on every leaf (for sweeps over physics).
 
     Shared constants (pole arrays of shape (N,), scalars) are returned as they are when nothing is

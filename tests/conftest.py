@@ -2,6 +2,7 @@
 
 import atexit
 import os
+import platform
 import shutil
 import tempfile
 
@@ -28,11 +29,13 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 # The suite compiles hundreds of programs and runs most of them for a few generations, so LLVM's
 # optimisation passes cost it more than they save: level 0 ran tests/cosyne_jax's ESP, SANE,
 # CMA-ES and solve files in 203 s against 361 s at XLA's default (one core each, one sitting).
-# Optimisation changes how fast the code runs, not what it computes (no fast-math; FMA is off
-# under physics.xla_cpu's instruction-set cap), and the suite checks that: the subprocesses of
-# tests/experiments/test_hosts.py start with XLA's defaults and must write what this process
-# writes. Set the flag yourself (e.g. =2) to run the suite at another level.
-if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+# Optimisation changes how fast the code runs, not what it computes, where nothing fuses
+# multiply-adds: on x86-64 under physics.xla_cpu's instruction-set cap (no fast-math either), so
+# only there. tests/physics/test_xla_cpu.py checks that level 0 computes XLA's default bits. Set
+# the flag yourself (e.g. =2) to run the suite at another level.
+_x86 = platform.machine().lower() in ("x86_64", "amd64")
+_tuned = os.environ.get("COSYNE_JAX_XLA_TUNING", "").lower() not in ("off", "0", "false", "no")
+if _x86 and _tuned and "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     flags = os.environ.get("XLA_FLAGS", "")
     os.environ["XLA_FLAGS"] = f"{flags} --xla_backend_optimization_level=0".strip()
 

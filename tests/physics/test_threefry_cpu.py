@@ -8,6 +8,7 @@ import jax
 import jax.extend.random as jex_random
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from physics import threefry_cpu
 
@@ -31,15 +32,21 @@ def threefry2x32_reference(k0, k1, x0, x1):
     return x0, x1
 
 
+CPU = jax.devices("cpu")[0]
+opted_out = pytest.mark.skipif(threefry_cpu.turned_off(), reason="opted out in this session")
+
+
 def _hash(k0, k1, x0, x1):
-    u32 = lambda v: jnp.asarray(v, jnp.uint32)
+    u32 = lambda v: jax.device_put(jnp.asarray(v, jnp.uint32), CPU)
     fn = jax.jit(lambda a, b, c, d: jex_random.threefry2x32_p.bind(a, b, c, d))
     return tuple(np.asarray(v) for v in fn(u32(k0), u32(k1), u32(x0), u32(x1)))
 
 
+@opted_out
 def test_in_effect_here_and_the_lowering_is_straight_line():
     assert threefry_cpu.in_effect()
-    hlo = jax.jit(lambda k: jax.random.bits(k, (64,))).lower(jax.random.key(0)).as_text()
+    traced = jax.jit(lambda k: jax.random.bits(k, (64,))).trace(jax.random.key(0))
+    hlo = traced.lower(lowering_platforms=("cpu",)).as_text()
     assert "while" not in hlo  # JAX's CPU form is a five-trip while loop
 
 
@@ -84,7 +91,10 @@ print(threefry_cpu.in_effect(), digest)
 
 
 def _draws(**env) -> list[str]:
-    env = {**os.environ, "PYTHONPATH": ROOT, **env}
+    base = {**os.environ, "PYTHONPATH": ROOT, "JAX_PLATFORMS": "cpu"}
+    for switch in ("COSYNE_JAX_THREEFRY", "COSYNE_JAX_XLA_TUNING"):
+        base.pop(switch, None)
+    env = {**base, **env}
     out = subprocess.run(
         [sys.executable, "-c", DRAWS], env=env, capture_output=True, text=True, timeout=120
     )
@@ -96,4 +106,5 @@ def test_draws_equal_jaxs_own_loop_form():
     straight, loop = _draws(), _draws(COSYNE_JAX_THREEFRY="loop")
     assert straight[0] == "True" and loop[0] == "False"
     assert straight[1] == loop[1]
+    assert _draws(COSYNE_JAX_THREEFRY="off")[0] == "False"
     assert _draws(COSYNE_JAX_XLA_TUNING="off")[0] == "False"

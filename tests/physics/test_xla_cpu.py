@@ -1,6 +1,8 @@
-"""physics.xla_cpu: the XLA_FLAGS edit, the opt-out, and that the setting reaches XLA."""
+"""physics.xla_cpu: the XLA_FLAGS edit, the opt-out, that the setting reaches XLA, and that the
+suite's optimisation level (tests/conftest.py) computes XLA's default bits."""
 
 import os
+import platform
 import subprocess
 import sys
 
@@ -114,16 +116,34 @@ print(digest.hexdigest())
 """
 
 
-def test_the_suites_optimisation_level_computes_xlas_default_bits():
-    # The suite runs XLA at optimisation level 0 (tests/conftest.py); a fresh process at XLA's
-    # defaults must give the same bits, float32 and float64.
-    here = subprocess.run(
-        [sys.executable, "-c", BITS],
-        env={**os.environ, "PYTHONPATH": ROOT},
-        capture_output=True,
-        text=True,
-        timeout=120,
+def _digest(xla_flags: str | None) -> str:
+    env = {**os.environ, "PYTHONPATH": ROOT, "JAX_PLATFORMS": "cpu"}
+    env.pop("XLA_FLAGS", None)
+    env.pop("COSYNE_JAX_XLA_TUNING", None)
+    if xla_flags is not None:
+        env["XLA_FLAGS"] = xla_flags
+    out = subprocess.run(
+        [sys.executable, "-c", BITS], env=env, capture_output=True, text=True, timeout=120
     )
-    assert here.returncode == 0, here.stderr
-    assert "--xla_backend_optimization_level=0" in os.environ["XLA_FLAGS"]
-    assert _fresh(BITS) == here.stdout.split()
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def _has_fma() -> bool:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return " fma" in f.read()
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(
+    platform.machine().lower() not in ("x86_64", "amd64"), reason="the AVX cap is x86-64 only"
+)
+def test_the_suites_optimisation_level_computes_xlas_default_bits():
+    # The suite runs XLA at optimisation level 0 (tests/conftest.py); XLA's defaults must give
+    # the same bits, float32 and float64.
+    level0 = _digest("--xla_backend_optimization_level=0")
+    assert level0 == _digest(None)
+    if _has_fma():  # the probe does see rounding: fused multiply-adds change the digest
+        assert level0 != _digest("--xla_cpu_max_isa=AVX2")
