@@ -30,8 +30,7 @@ import numpy as np
 
 from cosyne_jax import devices as devices_lib
 from cosyne_jax import evaluation
-from cosyne_jax.solve_spec import (  # noqa: F401 - FITNESSES, per_seed_params: re-exported
-    FITNESSES,
+from cosyne_jax.solve_spec import (  # noqa: F401 - per_seed_params: re-exported
     SolveSpec,
     are_task_defaults,
     per_seed_hparams,

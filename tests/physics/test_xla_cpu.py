@@ -54,9 +54,13 @@ def test_opt_out_leaves_flags_alone(monkeypatch):
     assert os.environ["XLA_FLAGS"] == "--xla_cpu_enable_fast_math=false"
 
 
-def _fresh(code: str, **env) -> str:
-    env = {**os.environ, "PYTHONPATH": ROOT, **env}
-    env.pop("XLA_FLAGS", None)
+def _fresh(code: str, **env) -> list[str]:
+    """``code``'s printed words from a fresh process, with XLA's and our flags unset unless
+    ``env`` sets them."""
+    base = {**os.environ, "PYTHONPATH": ROOT}
+    base.pop("XLA_FLAGS", None)
+    base.pop("COSYNE_JAX_XLA_TUNING", None)
+    env = {**base, **env}
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
     )
@@ -116,19 +120,6 @@ print(digest.hexdigest())
 """
 
 
-def _digest(xla_flags: str | None) -> str:
-    env = {**os.environ, "PYTHONPATH": ROOT, "JAX_PLATFORMS": "cpu"}
-    env.pop("XLA_FLAGS", None)
-    env.pop("COSYNE_JAX_XLA_TUNING", None)
-    if xla_flags is not None:
-        env["XLA_FLAGS"] = xla_flags
-    out = subprocess.run(
-        [sys.executable, "-c", BITS], env=env, capture_output=True, text=True, timeout=120
-    )
-    assert out.returncode == 0, out.stderr
-    return out.stdout.strip()
-
-
 def _has_fma() -> bool:
     try:
         with open("/proc/cpuinfo") as f:
@@ -143,7 +134,8 @@ def _has_fma() -> bool:
 def test_the_suites_optimisation_level_computes_xlas_default_bits():
     # The suite runs XLA at optimisation level 0 (tests/conftest.py); XLA's defaults must give
     # the same bits, float32 and float64.
-    level0 = _digest("--xla_backend_optimization_level=0")
-    assert level0 == _digest(None)
+    digest = lambda **flags: _fresh(BITS, JAX_PLATFORMS="cpu", **flags)
+    level0 = digest(XLA_FLAGS="--xla_backend_optimization_level=0")
+    assert level0 == digest()
     if _has_fma():  # the probe does see rounding: fused multiply-adds change the digest
-        assert level0 != _digest("--xla_cpu_max_isa=AVX2")
+        assert level0 != digest(XLA_FLAGS="--xla_cpu_max_isa=AVX2")
