@@ -20,7 +20,11 @@ batch in fixed-length chunks and, between chunks, hands the live lanes to one of
 always a ``lax.switch`` operand, never vmapped (under ``vmap`` every branch would run).
 
 Lanes are a dict of arrays with leading axis B that includes a bool ``done``; ``chunk(lanes)``
-advances a batch of any width by one chunk, leaving done lanes unchanged.
+advances a batch of any width by one chunk, leaving done lanes unchanged. Keys named ``fixed``
+hold per-lane constants (a policy's weights) that ``chunk`` passes through unchanged: a group
+reads them but never writes them back. Writing them back made XLA copy every one of them, for the
+whole batch, at every group step: with ESP's or CNE's networks (hundreds of weights per lane) a
+group of 32 live lanes in a batch of 2,048 ran at a tenth of its rate alone.
 """
 
 from __future__ import annotations
@@ -74,7 +78,7 @@ def _padded(lanes: dict, batch: int, padded: int, index: str) -> dict:
     return lanes
 
 
-def run_buckets(chunk, lanes, sizes, last=None):
+def run_buckets(chunk, lanes, sizes, last=None, fixed=()):
     """Run to the end, live lanes gathered into the smallest static size that holds them.
 
     ``last``, if given, runs the lanes of the smallest size to the end in its own way.
@@ -102,7 +106,7 @@ def run_buckets(chunk, lanes, sizes, last=None):
         def compacted(ln):
             sel = jnp.argsort(ln["done"], stable=True)[:k]  # live lanes first
             sub = run_bucket(jax.tree.map(lambda x: x[sel], ln))
-            return jax.tree.map(lambda x, s: x.at[sel].set(s), ln, sub)
+            return _write_back(ln, sub, fixed, lambda x, s: x.at[sel].set(s))
 
         return compacted
 
@@ -117,21 +121,28 @@ def run_buckets(chunk, lanes, sizes, last=None):
     return jax.lax.while_loop(lambda ln: jnp.any(~ln["done"]), body, lanes)
 
 
-def _block_step(chunk, width):
+def _write_back(lanes: dict, sub: dict, fixed, put) -> dict:
+    """`lanes` with every key of `sub` but the `fixed` ones written back by ``put(x, s)``."""
+    out = dict(lanes)
+    for key, value in sub.items():
+        if key not in fixed:
+            out[key] = jax.tree.map(put, lanes[key], value)
+    return out
+
+
+def _block_step(chunk, width, fixed):
     """``(g, lanes) -> lanes`` with block g (lanes g * width to (g + 1) * width - 1) advanced."""
 
     def step(g, ln):
         start = g * width
         sub = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, start, width), ln)
-        sub = chunk(sub)
-        return jax.tree.map(
-            lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0), ln, sub
-        )
+        put = lambda x, s: jax.lax.dynamic_update_slice_in_dim(x, s, start, 0)
+        return _write_back(ln, chunk(sub), fixed, put)
 
     return step
 
 
-def run_groups(chunk, lanes, batch, widths):
+def run_groups(chunk, lanes, batch, widths, fixed=()):
     """Run to the end, live lanes packed first and simulated in groups of a few static widths.
 
     The lanes are padded to whole groups of the widest width (padding lanes are done from the
@@ -155,7 +166,7 @@ def run_groups(chunk, lanes, batch, widths):
 
             return jax.lax.while_loop(
                 lambda ln: _live(ln) > floor,
-                lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, width), ln),
+                lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, width, fixed), ln),
                 ln,
             )
 
@@ -179,7 +190,7 @@ def run_groups(chunk, lanes, batch, widths):
     return jax.tree.map(lambda x: x[inverse][:batch], lanes)
 
 
-def run_slabs(chunk, lanes, batch, slab, last):
+def run_slabs(chunk, lanes, batch, slab, last, fixed=()):
     """Run a wide batch down to one slab of live lanes, then hand them to `last`.
 
     The wide phase of ``"groups"``. While over half its (padded) lanes live, as in a first
@@ -203,7 +214,7 @@ def run_slabs(chunk, lanes, batch, slab, last):
         floor = needed * slab - jnp.maximum(slab, (needed * slab) // 4)
         return jax.lax.while_loop(
             lambda ln: _live(ln) > floor,
-            lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, slab), ln),
+            lambda ln: jax.lax.fori_loop(0, needed, _block_step(chunk, slab, fixed), ln),
             ln,
         )
 
@@ -212,24 +223,31 @@ def run_slabs(chunk, lanes, batch, slab, last):
     sel = jnp.argsort(lanes["done"], stable=True)[:slab]
     index = lanes.pop("slab_index")
     sub = last(jax.tree.map(lambda x: x[sel], lanes))
-    lanes = jax.tree.map(lambda x, s: x.at[sel].set(s), lanes, sub)
+    lanes = _write_back(lanes, sub, fixed, lambda x, s: x.at[sel].set(s))
     inverse = jnp.argsort(index)
     return jax.tree.map(lambda x: x[inverse][:batch], lanes)
 
 
-def run_to_end(chunk, lanes: dict, batch: int, config) -> dict:
+def run_to_end(chunk, lanes: dict, batch: int, config, fixed: tuple[str, ...] = ()) -> dict:
     """Run `lanes` (B = `batch`) until every lane is done, compacting as `config` says.
 
     `config` carries ``compaction``, ``min_bucket``, ``bucket_factor``, ``group_sizes`` and
-    ``group_batch`` (``physics.episode.EpisodeConfig``).
+    ``group_batch`` (``physics.episode.EpisodeConfig``). `fixed` names the keys of `lanes` that
+    ``chunk`` passes through unchanged; they are never written back and come back as given.
     """
+    unknown = set(fixed) - set(lanes)
+    if unknown:
+        raise ValueError(f"fixed names keys that lanes lack: {sorted(unknown)}")
     mode = resolve(config)
     if mode == "none":
-        return run_buckets(chunk, lanes, (batch,))
-    if mode == "groups" and batch > config.group_batch:
-        grouped = lambda ln: run_groups(chunk, ln, config.group_batch, config.group_sizes)
-        return run_slabs(chunk, lanes, batch, config.group_batch, grouped)
-    if mode == "groups":
-        return run_groups(chunk, lanes, batch, config.group_sizes)
-    sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)
-    return run_buckets(chunk, lanes, sizes)
+        out = run_buckets(chunk, lanes, (batch,), fixed=fixed)
+    elif mode == "groups" and batch > config.group_batch:
+        grouped = lambda ln: run_groups(chunk, ln, config.group_batch, config.group_sizes, fixed)
+        out = run_slabs(chunk, lanes, batch, config.group_batch, grouped, fixed)
+    elif mode == "groups":
+        out = run_groups(chunk, lanes, batch, config.group_sizes, fixed)
+    else:
+        sizes = bucket_sizes(batch, config.min_bucket, config.bucket_factor)
+        out = run_buckets(chunk, lanes, sizes, fixed=fixed)
+    # The constants as given, whichever lanes a phase ran whole (where chunk's output is kept).
+    return {**out, **{key: lanes[key] for key in fixed}}

@@ -274,7 +274,9 @@ def run(
     shared_params = params if shared else None
     chunk = lambda sub: _chunk(policy, task, config, shared_params, sub)
 
-    lanes = compaction.run_to_end(chunk, lanes, batch, config)
+    # The weights and per-lane constants pass through every chunk unchanged (``_lane_step``).
+    fixed = tuple(k for k in ("policy_params", "params") if k in lanes)
+    lanes = compaction.run_to_end(chunk, lanes, batch, config, fixed)
     if config.jiggle != "none":
         jiggle, recorded = fixed_order.total(lanes["window"]), lanes["recorded"]
     else:
