@@ -25,6 +25,9 @@ run's network size H (Appendix B's "rand [1..9]" for 2b) is drawn once at ``init
 burst draws a new one is not stated (``redraw_size_on_burst``). Sizes are unit masks in the weight
 vector's tail, never shapes, so seeds of different H run in one program; the mask is never crossed
 or mutated.
+
+The three containers (static config, traced hyperparameters, evolving state) are in
+``cosyne_jax.cne_types``; this module re-exports them.
 """
 
 from __future__ import annotations
@@ -35,147 +38,23 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import ga, neuron_nets, operators
+from cosyne_jax.cne_types import (  # noqa: F401 (re-exported)
+    CROSSOVERS,
+    HPARAM_FIELDS,
+    MUTATIONS,
+    TASK_SETTINGS,
+    CneConfig,
+    CneParams,
+    CneState,
+    check_params,
+)
 from physics import checks
 
 Array = jax.Array
 
 PAPER_NAME = "CNE"
 SECTION = "Section 5.2; Appendix B; Wieland (1991); Gomez & Miikkulainen (1997); Gomez (2003)"
-CROSSOVERS = ("whole", "segment")
-MUTATIONS = ("one-gene", "per-weight")
 OPTIONS = {"crossover": "whole", "mutation": "one-gene", "redraw_size_on_burst": False}
-
-# Appendix B, per task: (networks, smallest size, largest size, burst threshold).
-TASK_SETTINGS = {
-    "1a": (200, 5, 5, 10),
-    "1b": (200, 5, 5, 10),
-    "2a": (400, 5, 5, 10),
-    "2b": (1000, 1, 9, 15),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class CneConfig:
-    """Static CNE settings (shapes and switches). Changing one recompiles.
-
-    Attributes:
-      gene_length: G, genes per neuron (the network's ``gene_length``).
-      max_units: U, unit slots per network; the weight vector is U * G genes then U mask entries.
-      num_networks: N, networks per generation.
-      min_units, max_units_drawn: a run's size H is drawn uniformly from
-        {min_units, ..., max_units_drawn} (Appendix B: 5 and 5, or 1 and 9 for 2b).
-      burst_threshold: the default of the hyperparameter ``burst_threshold`` (Appendix B).
-      crossover: ``"whole"`` (one cut in the genes in use) or ``"segment"`` (one cut per neuron).
-      mutation: ``"one-gene"`` (ESP: one gene per mutated child) or ``"per-weight"``.
-      redraw_size_on_burst: whether a burst draws a new size H.
-    """
-
-    gene_length: int
-    max_units: int
-    num_networks: int = 200
-    min_units: int = 5
-    max_units_drawn: int = 5
-    burst_threshold: int = 10
-    crossover: str = "whole"
-    mutation: str = "one-gene"
-    redraw_size_on_burst: bool = False
-
-    def __post_init__(self):
-        checks.check_int("gene_length", self.gene_length, minimum=1)
-        checks.check_int("max_units", self.max_units, minimum=1, maximum=64)
-        checks.check_int("num_networks", self.num_networks, minimum=4)
-        checks.check_int("min_units", self.min_units, minimum=1, maximum=self.max_units)
-        checks.check_int(
-            "max_units_drawn", self.max_units_drawn, minimum=self.min_units, maximum=self.max_units
-        )
-        checks.check_int("burst_threshold", self.burst_threshold, minimum=1)
-        checks.check_choice("crossover", self.crossover, CROSSOVERS)
-        checks.check_choice("mutation", self.mutation, MUTATIONS)
-        if not isinstance(self.redraw_size_on_burst, bool):
-            raise ValueError(
-                f"redraw_size_on_burst must be True or False, got {self.redraw_size_on_burst!r}"
-            )
-
-    @property
-    def num_genes(self) -> int:
-        return self.max_units * self.gene_length
-
-    @property
-    def num_weights(self) -> int:
-        return self.num_genes + self.max_units
-
-    @property
-    def num_breed(self) -> int:
-        """nb = N // 4, the top quarter."""
-        return self.num_networks // 4
-
-
-@dataclasses.dataclass(frozen=True)
-class CneParams:
-    """Traced hyperparameters (a pytree: vmap over it for sweeps); defaults are the paper's.
-
-    ``mutation_rate`` is Appendix B's 40 %; the Cauchy scale 0.3 and cut 10 and the initial range
-    6 are the ESP code's; ``burst_threshold`` is per task (``CneConfig.burst_threshold`` gives the
-    strategy's default).
-    """
-
-    mutation_rate: float | Array = 0.4
-    cauchy_scale: float | Array = 0.3
-    cauchy_cut: float | Array = 10.0
-    init_range: float | Array = 6.0
-    burst_scale: float | Array = 0.3
-    burst_threshold: int | Array = 10
-
-    def replace(self, **changes) -> CneParams:
-        """A copy with `changes`, checked (``check_params``)."""
-        return check_params(dataclasses.replace(self, **changes))
-
-
-def check_params(hparams: CneParams) -> CneParams:
-    """Raise ValueError naming the field unless every concrete value is in its range.
-
-    Not run in the constructor: JAX rebuilds the pytree with tracers and placeholders as leaves.
-    """
-    if not isinstance(hparams, CneParams):
-        raise TypeError(f"hparams must be CneParams, got {type(hparams).__name__}")
-    checks.check_probability("mutation_rate", hparams.mutation_rate)
-    for name in ("cauchy_scale", "cauchy_cut", "init_range", "burst_scale", "burst_threshold"):
-        checks.check_positive(name, getattr(hparams, name))
-    checks.check_integral("burst_threshold", hparams.burst_threshold)
-    return hparams
-
-
-HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(CneParams))
-jax.tree_util.register_dataclass(CneParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
-
-
-@dataclasses.dataclass(frozen=True)
-class CneState:
-    """Evolving state of one run (no PRNG key inside).
-
-    Attributes:
-      population: (N, num_weights) networks: genes, then the run's unit mask.
-      num_units: () int32, the run's network size H (its first H slots are active).
-      evaluate: (N,) rows the next ``ask`` hands out (all of them: one evaluation each).
-      best_weights, best_fitness: best network ever evaluated.
-      stagnant: generations since ``best_fitness`` last improved (or since the last burst).
-      generation: generations told so far.
-      resets: bursts so far.
-    """
-
-    population: Array
-    num_units: Array
-    evaluate: Array
-    best_weights: Array
-    best_fitness: Array
-    stagnant: Array
-    generation: Array
-    resets: Array
-
-
-jax.tree_util.register_dataclass(
-    CneState, data_fields=[f.name for f in dataclasses.fields(CneState)], meta_fields=[]
-)
 
 
 @dataclasses.dataclass(frozen=True)

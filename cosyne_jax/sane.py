@@ -29,6 +29,9 @@ may list a neuron twice (the network then holds two copies; the neuron is scored
 In the recurrent network the recurrent weights and the output (slot 0) belong to positions, so a
 neuron's role depends on where a network places it. Everything has fixed shapes: the
 top-5 mean is ``lax.top_k`` over an (N, E) score matrix with -inf where a neuron did not take part.
+
+The three containers (static config, traced hyperparameters, evolving state) are in
+``cosyne_jax.sane_types``; this module re-exports them.
 """
 
 from __future__ import annotations
@@ -39,123 +42,22 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import ga, neuron_nets, operators
+from cosyne_jax.sane_types import (  # noqa: F401 (re-exported)
+    HPARAM_FIELDS,
+    NETWORKS,
+    POLE_SETTINGS,
+    SaneConfig,
+    SaneParams,
+    SaneState,
+    check_params,
+)
 from physics import checks
 
 Array = jax.Array
 
 PAPER_NAME = "SANE"
 SECTION = "Section 5.2; Appendix B; Moriarty & Miikkulainen (1996, 1997); Moriarty (1997)"
-NETWORKS = ("auto", "feed_forward", "recurrent")
 OPTIONS = {"network": "auto"}
-
-# Appendix B, per number of poles: (neurons, blueprints, evaluations per generation, network size).
-POLE_SETTINGS = {1: (100, 50, 200, 5), 2: (200, 100, 400, 7)}
-
-
-@dataclasses.dataclass(frozen=True)
-class SaneConfig:
-    """Static SANE settings (shapes). Changing one recompiles.
-
-    Attributes:
-      gene_length: G, genes per neuron (the network's ``gene_length``).
-      network_size: Z, neurons per network (all of the network's unit slots, all active).
-      num_neurons: N, the neuron population.
-      num_blueprints: N_bp, blueprints (each is evaluated every generation).
-      evaluations: E, networks per generation: the N_bp blueprints and E - N_bp random ones.
-      top_scores: how many of a neuron's best scores its fitness averages (5 in SANE).
-    """
-
-    gene_length: int
-    network_size: int
-    num_neurons: int = 100
-    num_blueprints: int = 50
-    evaluations: int = 200
-    top_scores: int = 5
-
-    def __post_init__(self):
-        checks.check_int("gene_length", self.gene_length, minimum=1)
-        checks.check_int("network_size", self.network_size, minimum=1, maximum=64)
-        checks.check_int("num_neurons", self.num_neurons, minimum=max(4, self.network_size))
-        checks.check_int("num_blueprints", self.num_blueprints, minimum=4)
-        checks.check_int("evaluations", self.evaluations, minimum=self.num_blueprints)
-        checks.check_int("top_scores", self.top_scores, minimum=1, maximum=self.evaluations)
-
-    @property
-    def num_weights(self) -> int:
-        return self.network_size * (self.gene_length + 1)
-
-
-@dataclasses.dataclass(frozen=True)
-class SaneParams:
-    """Traced hyperparameters (a pytree: vmap over it for sweeps).
-
-    ``mutation_rate`` is Appendix B's 10 %; the Cauchy scale 0.3, cut 10 and initial range 6 are
-    the ESP code's; the pointer mutation rates 0.01 and 0.5 are the published SANE's.
-    """
-
-    mutation_rate: float | Array = 0.1
-    cauchy_scale: float | Array = 0.3
-    cauchy_cut: float | Array = 10.0
-    init_range: float | Array = 6.0
-    pointer_random_rate: float | Array = 0.01
-    pointer_child_rate: float | Array = 0.5
-
-    def replace(self, **changes) -> SaneParams:
-        """A copy with `changes`, checked (``check_params``)."""
-        return check_params(dataclasses.replace(self, **changes))
-
-
-_RATES = ("mutation_rate", "pointer_random_rate", "pointer_child_rate")
-
-
-def check_params(hparams: SaneParams) -> SaneParams:
-    """Raise ValueError naming the field unless every concrete value is in its range.
-
-    Not run in the constructor: JAX rebuilds the pytree with tracers and placeholders as leaves.
-    """
-    if not isinstance(hparams, SaneParams):
-        raise TypeError(f"hparams must be SaneParams, got {type(hparams).__name__}")
-    for name in _RATES:
-        checks.check_probability(name, getattr(hparams, name))
-    for name in ("cauchy_scale", "cauchy_cut", "init_range"):
-        checks.check_positive(name, getattr(hparams, name))
-    return hparams
-
-
-HPARAM_FIELDS = tuple(f.name for f in dataclasses.fields(SaneParams))
-jax.tree_util.register_dataclass(SaneParams, data_fields=list(HPARAM_FIELDS), meta_fields=[])
-
-
-@dataclasses.dataclass(frozen=True)
-class SaneState:
-    """Evolving state of one run (no PRNG key inside).
-
-    Attributes:
-      neurons: (N, G) neuron genes.
-      blueprints: (N_bp, Z) int32 neuron indices, one network each.
-      members: (E, Z) int32 the neurons of each network the last ``ask`` handed out.
-      neuron_fitness: (N,) the fitness of each neuron in the last ``tell`` (before breeding).
-      neuron_children: (N, 2) int32 the slots of the two children each neuron bred in the last
-        ``tell``, -1 for neurons that did not breed.
-      evaluate: (E,) rows the next ``ask`` hands out (all of them).
-      best_weights, best_fitness: best network ever evaluated.
-      generation: generations told so far.
-    """
-
-    neurons: Array
-    blueprints: Array
-    members: Array
-    neuron_fitness: Array
-    neuron_children: Array
-    evaluate: Array
-    best_weights: Array
-    best_fitness: Array
-    generation: Array
-
-
-jax.tree_util.register_dataclass(
-    SaneState, data_fields=[f.name for f in dataclasses.fields(SaneState)], meta_fields=[]
-)
 
 
 def neuron_scores(members: Array, fitness: Array, num_neurons: int, top: int) -> Array:
