@@ -1,12 +1,15 @@
 """A solve's runs split over devices, with the numbers of one device.
 
 A solve's runs (its seeds, and in a sweep its configurations x seeds) never interact: each has
-its own key, strategy state and episodes. ``Split`` cuts their leading axis into N equal blocks,
-one per device, and runs the one-device program of ``cosyne_jax.solve`` on each block: ask, the
-episodes with their own live-lane compaction, the float64 solver check, tell. The blocks are
-dispatched together (JAX runs them at once, one per device) and joined after each call. A run
-count that N does not divide is padded with finished copies of the last run, which are never
-evaluated and are cut off again.
+its own key, strategy state and episodes. ``Split`` deals them out to N equal blocks, one per
+device, as cards are dealt (device i takes runs i, i + N, i + 2N, ...), and runs the one-device
+program of ``cosyne_jax.solve`` on each block: ask, the episodes with their own live-lane
+compaction, the float64 solver check, tell. The blocks are dispatched together (JAX runs them
+at once, one per device) and joined after each call. Dealt, not cut into contiguous blocks: a
+sweep lists its runs configuration by configuration, and how hard a run is follows its
+configuration, so contiguous blocks gave one device the hard half of a grid and left the other
+idle. A run count that N does not divide is padded with finished copies of the last run, which
+are never evaluated and are cut off again.
 
 The same seed gives the same numbers on 1, 2 or N devices, bit for bit, because on the CPU a
 run computes the same bits whatever runs share its batch (``physics.xla_cpu``: no fused
@@ -80,7 +83,8 @@ def block_size(runs: int, n: int) -> int:
 
 
 def _blocks(tree, runs: int, n: int):
-    """``tree`` (leaves with leading axis ``runs``) as ``n`` equal blocks, the last padded."""
+    """``tree`` (leaves with leading axis ``runs``) dealt into ``n`` equal blocks: block i holds
+    runs i, i + n, i + 2n, ..., padded at the end to ``runs`` rounded up to a multiple of n."""
     size = block_size(runs, n)
     extra = size * n - runs
 
@@ -88,7 +92,18 @@ def _blocks(tree, runs: int, n: int):
         return jnp.concatenate([x, jnp.broadcast_to(x[-1:], (extra, *x.shape[1:]))]) if extra else x
 
     padded = jax.tree.map(pad, tree)
-    return [jax.tree.map(lambda x, i=i: x[i * size : (i + 1) * size], padded) for i in range(n)]
+    return [jax.tree.map(lambda x, i=i: x[i::n], padded) for i in range(n)]
+
+
+def _undeal(blocks: list, runs: int):
+    """The inverse of ``_blocks``: one tree with the runs in their order, padding cut off."""
+
+    def join(*xs):
+        stacked = jnp.stack(xs, axis=1)  # (size, n, ...): run j * n + i is block i's j-th
+        size, n = stacked.shape[:2]  # explicit: a leaf may have a zero-length axis
+        return stacked.reshape(size * n, *stacked.shape[2:])[:runs]
+
+    return jax.tree.map(join, *blocks)
 
 
 def _carry_blocks(carry, n: int):
@@ -98,7 +113,7 @@ def _carry_blocks(carry, n: int):
     size, out = block_size(runs, n), []
     for i, b in enumerate(blocks):
         # Padding runs are finished from the start: never evaluated, never changed.
-        done = b.done | (jnp.arange(size) + i * size >= runs)
+        done = b.done | (jnp.arange(size) * n + i >= runs)
         out.append(dataclasses.replace(b, done=done, loop_count=carry.loop_count))
     return out
 
@@ -143,8 +158,7 @@ def _join(blocks, runs: int):
     # Devices whose runs all finished stop early; the loop's count is the furthest one.
     loop_count = jnp.max(jnp.concatenate([p.loop_count for p in parts]))
     parts = [dataclasses.replace(p, loop_count=p.done) for p in parts]
-    joined = jax.tree.map(lambda *xs: jnp.concatenate(xs)[:runs], *parts)
-    return dataclasses.replace(joined, loop_count=loop_count)
+    return dataclasses.replace(_undeal(parts, runs), loop_count=loop_count)
 
 
 @dataclasses.dataclass(frozen=True)

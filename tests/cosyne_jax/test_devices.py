@@ -43,6 +43,10 @@ def test_blocks_pad_with_finished_copies():
     blocks = devices._carry_blocks(carry, 2)
     assert [b.done.shape[0] for b in blocks] == [3, 3]
     np.testing.assert_array_equal(blocks[1].done, [False, False, True])
+    # Dealt: device 0 runs 0, 2, 4 and device 1 runs 1, 3 and the padding (a copy of run 4).
+    data = lambda k: np.asarray(jax.random.key_data(k))
+    np.testing.assert_array_equal(data(blocks[0].keys), data(carry.keys)[[0, 2, 4]])
+    np.testing.assert_array_equal(data(blocks[1].keys), data(carry.keys)[[1, 3, 4]])
     assert blocks[1].loop_count.shape == ()
     joined = devices._join(blocks, 5)
     for a, b in zip(jax.tree.leaves(joined), jax.tree.leaves(carry), strict=True):
