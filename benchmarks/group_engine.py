@@ -7,9 +7,11 @@ Part 1 isolates the engine (``physics.compaction``, ``"groups"``): 20 lanes of 2
 a batch whose other lanes stop after 3, with a cheap synthetic chunk (a tanh unit and a sine
 update of six numbers) that reads W constants per lane, run with the constants passed as
 ``fixed`` (never written back; what ``physics.episode.run`` does with the policy's weights) and
-without. The rate should not depend on the batch: every group step touches only its own lanes.
-Written back, the constants were copied for the whole batch at every group step (W = 256 at
-2,048 lanes: 2.6 M steps/s against 23 M with ``fixed``).
+without. With ``fixed`` a group step touches only its own lanes, so the rate depends on the
+batch only through what every engine pays for width (the short lanes' first chunks, and each
+repacking, which permutes every lane); written back, the constants were copied for the whole
+batch at every group step (one sitting: W = 150 at 2,048 lanes 4.1 M steps/s against 23 M with
+``fixed``; W = 256, 2.3 M against 23 M).
 
 Part 2 runs ESP on 2b (runs 10,000-10,004, Appendix B settings, as ``cosyne-jax reproduce``
 configures it) for ``--generation`` generations, then times the next generation's fitness
@@ -93,8 +95,8 @@ def esp_generation(generation: int) -> dict:
     spec = solve.SolveSpec(strategy, net, task, fitness=fitness)
     run = solve.prepare(solve.seed_keys(0, 5, 10_000), spec, max_evaluations=10**7,
                         hparams=hparams, params=params)  # fmt: skip
-    carry, hp, ph, limit = run.args
-    carry = solve.program(spec, run.params)(carry, hp, ph, limit, jnp.int32(generation))
+    carry, hp, ph, budget = run.args
+    carry = solve.program(spec, run.params)(carry, hp, ph, budget, jnp.int32(generation))
     ask_keys = jax.vmap(lambda k: jax.random.split(k, 3)[1])(carry.keys)
     pops, asked = jax.vmap(strategy.ask)(ask_keys, carry.states, hp)
     valid = (asked.evaluate & ~carry.done[:, None]).reshape(-1)
@@ -120,6 +122,8 @@ def main() -> int:
     ap.add_argument("--generation", type=int, default=35, help="ESP 2b generation (0: skip)")
     ap.add_argument("--json", help="write the figures here (atomically)")
     args = ap.parse_args()
+    if min(int(x) for x in args.batches.split(",")) < LONG_LANES:
+        ap.error(f"--batches: each batch must hold the {LONG_LANES} long lanes (>= {LONG_LANES})")
     rows = []
     for w in (int(x) for x in args.weights.split(",")):
         for b in (int(x) for x in args.batches.split(",")):

@@ -21,10 +21,10 @@ always a ``lax.switch`` operand, never vmapped (under ``vmap`` every branch woul
 
 Lanes are a dict of arrays with leading axis B that includes a bool ``done``; ``chunk(lanes)``
 advances a batch of any width by one chunk, leaving done lanes unchanged. Keys named ``fixed``
-hold per-lane constants (a policy's weights) that ``chunk`` passes through unchanged: a group
+hold per-lane constants (a policy's weights) that ``chunk`` must pass through unchanged: a group
 reads them but never writes them back. Writing them back made XLA copy every one of them, for the
-whole batch, at every group step: with ESP's or CNE's networks (hundreds of weights per lane) a
-group of 32 live lanes in a batch of 2,048 ran at a tenth of its rate alone.
+whole batch, at every group step: 20 long lanes of 150 constants each in a batch of 2,048 ran at
+4.1 M steps/s against 23 M without the copies (``benchmarks/group_engine.py``, a cheap chunk).
 """
 
 from __future__ import annotations
@@ -233,11 +233,18 @@ def run_to_end(chunk, lanes: dict, batch: int, config, fixed: tuple[str, ...] = 
 
     `config` carries ``compaction``, ``min_bucket``, ``bucket_factor``, ``group_sizes`` and
     ``group_batch`` (``physics.episode.EpisodeConfig``). `fixed` names the keys of `lanes` that
-    ``chunk`` passes through unchanged; they are never written back and come back as given.
+    ``chunk`` must pass through unchanged (per-lane constants): groups and compacted buckets read
+    them and never write them back, and they come back as given. (A chunk that changed one
+    anyway would see its change in the phases that run the batch whole, and not in the others.)
     """
+    if isinstance(fixed, str) or not all(isinstance(k, str) for k in fixed):
+        raise TypeError(f"fixed must be a tuple of key names, got {fixed!r}")
+    fixed = tuple(fixed)
     unknown = set(fixed) - set(lanes)
     if unknown:
         raise ValueError(f"fixed names keys that lanes lack: {sorted(unknown)}")
+    if "done" in fixed:
+        raise ValueError("fixed cannot name 'done': the engines end when every lane is done")
     mode = resolve(config)
     if mode == "none":
         out = run_buckets(chunk, lanes, (batch,), fixed=fixed)

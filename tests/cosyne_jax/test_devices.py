@@ -55,6 +55,28 @@ def test_blocks_pad_with_finished_copies():
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.parametrize("runs, n", [(1, 1), (1, 3), (4, 4), (5, 2), (7, 3), (6, 4)])
+def test_dealing_runs_out_and_back_is_the_identity(runs, n):
+    tree = dict(
+        keys=jax.random.split(jax.random.key(runs), runs),
+        x=np.arange(runs * 2, dtype=np.float32).reshape(runs, 2),
+        empty=np.zeros((runs, 0), np.float32),  # a network with no carried state
+    )
+    blocks = devices._blocks(tree, runs, n)
+    size = devices.block_size(runs, n)
+    assert len(blocks) == n and all(b["x"].shape == (size, 2) for b in blocks)
+    # Block i holds runs i, i + n, ...; past the last run, copies of it.
+    for i, b in enumerate(blocks):
+        expect = np.minimum(np.arange(size) * n + i, runs - 1)
+        np.testing.assert_array_equal(b["x"][:, 0], expect * 2)
+    back = devices._undeal(blocks, runs)
+    np.testing.assert_array_equal(back["x"], tree["x"])
+    assert back["empty"].shape == (runs, 0)
+    np.testing.assert_array_equal(
+        jax.random.key_data(back["keys"]), jax.random.key_data(tree["keys"])
+    )
+
+
 def test_bad_device_counts_are_named():
     with pytest.raises(ValueError, match="devices = 64, but JAX sees 4 cpu device"):
         devices.check_count(64)

@@ -42,10 +42,11 @@ def _lanes(seed):
     )
 
 
+GROUPS_ONLY = dict(compaction="groups", group_sizes=(8, 2, 1))  # BATCH <= group_batch
 CONFIGS = [
     dict(compaction="none"),
     dict(compaction="buckets", min_bucket=2),
-    dict(compaction="groups", group_sizes=(8, 2, 1)),
+    GROUPS_ONLY,
     dict(compaction="groups", group_sizes=(4, 1), group_batch=8),  # slabs, then groups
 ]
 
@@ -68,8 +69,7 @@ def test_fixed_keys_change_nothing_but_what_is_written_back(options):
 
 @pytest.mark.parametrize("options", CONFIGS)
 def test_a_fixed_key_comes_back_as_it_went_in(options):
-    # A key named fixed is never written back: it comes back as given, whatever chunk did to it
-    # (the other keys are still those of a chunk that read the constants it was given).
+    # A key named fixed comes back as given, whatever chunk did to it.
     cfg = EpisodeConfig(**options)
 
     def scribbling(ln):
@@ -80,8 +80,18 @@ def test_a_fixed_key_comes_back_as_it_went_in(options):
     lanes = _lanes(1)
     out = jax.jit(lambda ln: compaction.run_to_end(scribbling, ln, BATCH, cfg, ("weights",)))(lanes)
     np.testing.assert_array_equal(np.asarray(out["weights"]), np.asarray(lanes["weights"]))
+    if options == GROUPS_ONLY:
+        # Every chunk here runs on a group sliced from the batch, whose weights are never
+        # written back: each chunk reads the weights as given, so the sums are the plain ones.
+        plain = jax.jit(lambda ln: compaction.run_to_end(_chunk, ln, BATCH, cfg))(lanes)
+        np.testing.assert_array_equal(np.asarray(out["acc"]), np.asarray(plain["acc"]))
 
 
-def test_unknown_fixed_key():
+def test_bad_fixed_keys():
+    lanes, cfg = _lanes(0), EpisodeConfig()
     with pytest.raises(ValueError, match="fixed names keys that lanes lack: \\['params'\\]"):
-        compaction.run_to_end(_chunk, _lanes(0), BATCH, EpisodeConfig(), ("params",))
+        compaction.run_to_end(_chunk, lanes, BATCH, cfg, ("params",))
+    with pytest.raises(ValueError, match="fixed cannot name 'done'"):
+        compaction.run_to_end(_chunk, lanes, BATCH, cfg, ("done",))
+    with pytest.raises(TypeError, match="fixed must be a tuple of key names"):
+        compaction.run_to_end(_chunk, lanes, BATCH, cfg, "weights")
