@@ -194,9 +194,10 @@ def run_slabs(chunk, lanes, batch, slab, last, fixed=()):
     """Run a wide batch down to one slab of live lanes, then hand them to `last`.
 
     The wide phase of ``"groups"``. While over half its (padded) lanes live, as in a first
-    generation's first chunk, the batch runs whole. Then the live lanes are packed first and
-    chunks run over the first ceil(live / `slab`) slabs of `slab` lanes, repacking once a quarter
-    of those lanes (at least a slab's worth) is done. When the live lanes fit one slab they are
+    generation's first chunk, the batch runs whole. Then the live lanes (at most half) are
+    gathered into a buffer of half the batch, packed first, and chunks run over the first
+    ceil(live / `slab`) slabs of `slab` lanes, repacking once a quarter of those lanes (at least
+    a slab's worth) is done. When the live lanes fit one slab they are
     gathered into a batch of `slab` lanes that ``last`` runs to the end. However wide the batch,
     this compiles the dynamics twice (whole and slab) besides ``last``'s copies; the halving
     batches it replaces compiled one copy per size (2b solve at 1,048,590 lanes: 12.1 s of
@@ -218,14 +219,22 @@ def run_slabs(chunk, lanes, batch, slab, last, fixed=()):
             ln,
         )
 
-    lanes = jax.lax.while_loop(lambda ln: _live(ln) > max(padded // 2, slab), chunk, lanes)
-    lanes = jax.lax.while_loop(lambda ln: _live(ln) > slab, repack, lanes)
-    sel = jnp.argsort(lanes["done"], stable=True)[:slab]
-    index = lanes.pop("slab_index")
-    sub = last(jax.tree.map(lambda x: x[sel], lanes))
-    lanes = _write_back(lanes, sub, fixed, lambda x, s: x.at[sel].set(s))
-    inverse = jnp.argsort(index)
-    return jax.tree.map(lambda x: x[inverse][:batch], lanes)
+    wide = max(padded // 2, slab)
+    lanes = jax.lax.while_loop(lambda ln: _live(ln) > wide, chunk, lanes)
+    # At most `wide` lanes live now: gather them into a buffer of whole slabs, so that each
+    # repacking sorts that buffer rather than the batch, and put them back where they came from
+    # at the end (the done lanes outside it stay where they are: no sort of the whole batch).
+    buffer = min(padded, -(-wide // slab) * slab)
+    taken = jnp.argsort(lanes["done"], stable=True)[:buffer]
+    live = jax.tree.map(lambda x: x[taken], lanes)
+    live = jax.lax.while_loop(lambda ln: _live(ln) > slab, repack, live)
+    sel = jnp.argsort(live["done"], stable=True)[:slab]
+    home = live.pop("slab_index")
+    sub = last(jax.tree.map(lambda x: x[sel], live))
+    live = _write_back(live, sub, fixed, lambda x, s: x.at[sel].set(s))
+    del lanes["slab_index"]
+    lanes = _write_back(lanes, live, fixed, lambda x, s: x.at[home].set(s))
+    return jax.tree.map(lambda x: x[:batch], lanes)
 
 
 def run_to_end(chunk, lanes: dict, batch: int, config, fixed: tuple[str, ...] = ()) -> dict:
