@@ -65,8 +65,9 @@ def _live(ln):
     return jnp.sum(~ln["done"]).astype(jnp.int32)
 
 
-def _padded(lanes: dict, batch: int, padded: int, index: str) -> dict:
-    """`lanes` padded to `padded` with done copies of lane 0, each lane's position in `index`."""
+def _padded(lanes: dict, batch: int, padded: int, index: str | None = None) -> dict:
+    """`lanes` padded to `padded` with done copies of lane 0, each lane's position in `index`
+    (if given)."""
 
     def pad(x, fill):
         extra = jnp.broadcast_to(fill, (padded - batch, *x.shape[1:])).astype(x.dtype)
@@ -74,7 +75,8 @@ def _padded(lanes: dict, batch: int, padded: int, index: str) -> dict:
 
     lanes = jax.tree.map(lambda x: pad(x, x[0]), lanes)
     lanes["done"] = pad(lanes["done"][:batch], True)
-    lanes[index] = jnp.arange(padded, dtype=jnp.int32)
+    if index is not None:
+        lanes[index] = jnp.arange(padded, dtype=jnp.int32)
     return lanes
 
 
@@ -204,7 +206,7 @@ def run_slabs(chunk, lanes, batch, slab, last, fixed=()):
     compile, now 6.6 s; 1,050 lanes: 4.9 s; ``benchmarks/compile_scaling.py``).
     """
     padded = -(-batch // slab) * slab
-    lanes = _padded(lanes, batch, padded, "slab_index")
+    lanes = _padded(lanes, batch, padded)
 
     def repack(ln):
         order = jnp.argsort(ln["done"], stable=True)  # live lanes first
@@ -227,12 +229,12 @@ def run_slabs(chunk, lanes, batch, slab, last, fixed=()):
     buffer = min(padded, -(-wide // slab) * slab)
     taken = jnp.argsort(lanes["done"], stable=True)[:buffer]
     live = jax.tree.map(lambda x: x[taken], lanes)
+    live["home"] = taken  # each buffered lane's place in the batch; repacks carry it along
     live = jax.lax.while_loop(lambda ln: _live(ln) > slab, repack, live)
     sel = jnp.argsort(live["done"], stable=True)[:slab]
-    home = live.pop("slab_index")
+    home = live.pop("home")
     sub = last(jax.tree.map(lambda x: x[sel], live))
     live = _write_back(live, sub, fixed, lambda x, s: x.at[sel].set(s))
-    del lanes["slab_index"]
     lanes = _write_back(lanes, live, fixed, lambda x, s: x.at[home].set(s))
     return jax.tree.map(lambda x: x[:batch], lanes)
 
