@@ -1,0 +1,46 @@
+"""Fixtures of the command-line tests: a tripwire on computing, and a read-only folder."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tests.experiments.hostile import Computed
+
+
+@pytest.fixture
+def no_compute(monkeypatch):
+    """Make every path into computing raise ``Computed``."""
+    from cosyne_jax import solve
+    from experiments import execute
+    from physics import episode
+
+    def boom(*args, **kwargs):
+        raise Computed("a refused input started computing")
+
+    monkeypatch.setattr(solve, "prepare", boom)
+    monkeypatch.setattr(execute, "compiled", boom)
+    monkeypatch.setattr(execute, "execute", boom)
+    monkeypatch.setattr(episode, "run", boom)
+    monkeypatch.setattr(episode, "trajectory", boom)
+
+
+@pytest.fixture
+def read_only(tmp_path, monkeypatch):
+    """A 0o555 folder; as root (which may write anyway) os.access is made to say so too."""
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if os.access(folder, os.W_OK):
+        real_access = os.access
+
+        def access(path, mode, *args, **kwargs):
+            if Path(path) == folder and mode & os.W_OK:
+                return False
+            return real_access(path, mode, *args, **kwargs)
+
+        monkeypatch.setattr("experiments.io.os.access", access)
+    try:
+        yield folder
+    finally:
+        folder.chmod(0o755)

@@ -1,0 +1,183 @@
+"""``--resume`` over damaged or mismatched files: reported, redone, never a crash or a wrong result.
+
+The smallest finished sweep and reproduction are made once per module; each test damages a copy.
+"""
+
+import json
+import re
+import shutil
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from experiments import cli
+from tests.experiments.hostile import REPRODUCE, SWEEP, refused
+
+# 5. --resume on damaged files ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep") / "D"
+    assert cli.main([*SWEEP, "--out", str(folder)]) == 0
+    return folder
+
+
+def _fresh_sweep_carry():
+    """The fresh carry of the tiny sweep's batch 0, as ``sweep.run`` builds it."""
+    from cosyne_jax import solve
+    from experiments import cells, sweep
+    from experiments import grid as grid_lib
+
+    base = cells.Cell(task="1a", static={"network": "one-unit"})
+    plan = grid_lib.plan(base, {"mutation_rate": [0.3]}, 2, 1024)
+    strategy, net, task, keys, hps, params, active, _ = sweep._batch_inputs(base, plan, 0, 2, 0)
+    spec = solve.SolveSpec(strategy, net, task, "standard", "state")
+    prepared = solve.prepare(
+        keys, spec, max_evaluations=200, hparams=hps, params=params, active=active
+    )
+    return prepared.carry
+
+
+def _stopped_copy(finished, tmp_path):
+    """A copy of a finished sweep, made to look stopped before its only batch finished."""
+    d = tmp_path / "D"
+    shutil.copytree(finished, d)
+    (d / "results.json").unlink()
+    (d / "results.csv").unlink()
+    shutil.rmtree(d / "batches")
+    return d
+
+
+def _evaluations(path):
+    return [
+        (r["config"], r["evaluations"], r["solved"]) for r in json.loads(path.read_text())["rows"]
+    ]
+
+
+def _resume_sweep(d, capsys):
+    capsys.readouterr()
+    rc = cli.main([*SWEEP, "--out", str(d), "--resume"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "Traceback" not in captured.err
+    return captured.out
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "random"])
+def test_sweep_resume_over_a_damaged_checkpoint(finished_sweep, tmp_path, capsys, damage):
+    from experiments import checkpoint
+
+    d = _stopped_copy(finished_sweep, tmp_path)
+    ckpt = d / "checkpoint.npz"
+    if damage == "empty":
+        ckpt.write_bytes(b"")
+    elif damage == "truncated":
+        checkpoint.save_carry(ckpt, 0, _fresh_sweep_carry())
+        data = ckpt.read_bytes()
+        ckpt.write_bytes(data[: len(data) // 2])
+    else:
+        ckpt.write_bytes(np.random.default_rng(5).bytes(4096))
+    out = _resume_sweep(d, capsys)
+    assert re.search(rf"checkpoint {re.escape(str(ckpt))} is damaged", out), out
+    assert _evaluations(d / "results.json") == _evaluations(finished_sweep / "results.json")
+
+
+def test_sweep_resume_over_a_batch_file_without_evaluations(finished_sweep, tmp_path, capsys):
+    d = tmp_path / "D"
+    shutil.copytree(finished_sweep, d)
+    (d / "results.json").unlink()
+    (d / "results.csv").unlink()
+    batch = d / "batches" / "batch-0000.json"
+    data = json.loads(batch.read_text())
+    for row in data["rows"]:
+        del row["evaluations"]
+    batch.write_text(json.dumps(data))
+    out = _resume_sweep(d, capsys)
+    assert str(batch) in out and "damaged" in out, out
+    assert _evaluations(d / "results.json") == _evaluations(finished_sweep / "results.json")
+    assert "evaluations" in json.loads(batch.read_text())["rows"][0]
+
+
+def test_sweep_resume_over_a_nan_checkpoint(finished_sweep, tmp_path, capsys):
+    from experiments import checkpoint
+
+    fresh = _fresh_sweep_carry()
+    # The undamaged checkpoint is accepted, so the NaN below is what is refused.
+    good = tmp_path / "good.npz"
+    checkpoint.save_carry(good, 0, fresh)
+    assert checkpoint.load_carry(good, 0, fresh, log=pytest.fail) is not None
+
+    def nan(leaf):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            return jnp.full_like(leaf, jnp.nan)
+        return leaf
+
+    d = _stopped_copy(finished_sweep, tmp_path)
+    ckpt = d / "checkpoint.npz"
+    checkpoint.save_carry(ckpt, 0, jax.tree.map(nan, fresh))
+    out = _resume_sweep(d, capsys)
+    assert re.search(rf"checkpoint {re.escape(str(ckpt))} is damaged", out), out
+    assert _evaluations(d / "results.json") == _evaluations(finished_sweep / "results.json")
+
+
+@pytest.fixture(scope="module")
+def finished_reproduction(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("repro") / "R"
+    assert cli.main([*REPRODUCE, "--out", str(folder)]) == 0
+    return folder
+
+
+@pytest.mark.parametrize("damage", ["truncated", "nan"])
+def test_reproduce_resume_over_a_damaged_cell(finished_reproduction, tmp_path, capsys, damage):
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    cell = r / "cells" / "1a__cosyne.json"
+    original = json.loads(cell.read_text())
+    text = cell.read_text()
+    if damage == "truncated":
+        cell.write_text(text[: len(text) // 2])
+    else:
+        damaged, n = re.subn(r'("wall_s": )[0-9.eE+-]+', r"\1NaN", text)
+        assert n == 1
+        cell.write_text(damaged)
+    capsys.readouterr()
+    rc = cli.main([*REPRODUCE, "--out", str(r), "--resume"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert str(cell) in captured.out, captured.out
+    assert json.loads(cell.read_text())["evaluations"] == original["evaluations"]
+
+
+# 6. Precision --------------------------------------------------------------------------------
+
+
+def test_results_record_precision(finished_reproduction, finished_sweep):
+    cell = json.loads((finished_reproduction / "cells" / "1a__cosyne.json").read_text())
+    assert cell["config"]["precision"] == "float32"
+    assert json.loads((finished_sweep / "sweep.json").read_text())["spec"]["precision"] == "float32"
+
+
+@pytest.mark.parametrize(
+    "field, saved, changed, fragment",
+    [
+        ("precision", "float32", "float64", "precision"),
+        ("solver_check", "float64 alone", "off", "solver check"),
+        ("first_seed", 0, 100, "other seeds"),
+    ],
+    ids=["float64-cell", "without-solver-check", "another-seed-range"],
+)
+def test_reproduce_resume_refuses_a_cell_made_otherwise(
+    finished_reproduction, tmp_path, capsys, no_compute, field, saved, changed, fragment
+):
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    cell = r / "cells" / "1a__cosyne.json"
+    data = json.loads(cell.read_text())
+    value = data["config"][field]
+    assert value.startswith(saved) if isinstance(saved, str) else value == saved
+    data["config"][field] = changed
+    cell.write_text(json.dumps(data, indent=2))
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, fragment)
