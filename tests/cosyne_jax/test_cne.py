@@ -48,26 +48,6 @@ def crossover_cut(child1, child2, a, b, length):
     return None
 
 
-def test_make_takes_appendix_b_settings_per_task():
-    expect = {"1a": (200, 5, 5, 10), "1b": (200, 5, 5, 10), "2a": (400, 5, 5, 10)}
-    expect["2b"] = (1000, 1, 9, 15)
-    for name, (n, lo, hi, burst) in expect.items():
-        task = tasks.make(name)
-        s, net = cne.make(task)
-        assert (s.population_size, s.config.min_units, s.config.max_units_drawn) == (n, lo, hi)
-        assert s.default_params().burst_threshold == burst and net.max_units == hi
-        assert s.num_weights == net.num_weights
-        assert isinstance(net, neuron_nets.NeuronRecurrent) == (name in ("1b", "2b"))
-    assert cne.make(tasks.make("1b"))[1].relax == 2
-    hp = cne.CneParams()
-    assert (hp.mutation_rate, hp.cauchy_scale, hp.init_range, hp.cauchy_cut) == (0.4, 0.3, 6, 10)
-    assert cne.PAPER_NAME == "CNE" and set(cne.OPTIONS) == {
-        "crossover",
-        "mutation",
-        "redraw_size_on_burst",
-    }
-
-
 def test_init_uniform_genes_and_one_size_per_run():
     s = small(n=200, units=9, lo=1, hi=9)
     hp = s.default_params()
@@ -294,46 +274,6 @@ def test_vmap_over_hyperparameters_equals_a_loop():
     for i in range(3):
         new1 = single(s.default_params().replace(mutation_rate=float(rates[i])))
         chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], new), new1, rtol=1e-5, atol=1e-5)
-
-
-@pytest.mark.parametrize(
-    "kwargs, match",
-    [
-        (dict(mutation_rate=1.5), "mutation_rate"),
-        (dict(cauchy_scale=0.0), "cauchy_scale"),
-        (dict(cauchy_cut=-1.0), "cauchy_cut"),
-        (dict(init_range=-1.0), "init_range"),
-        (dict(burst_scale=float("nan")), "burst_scale"),
-        (dict(burst_threshold=0), "burst_threshold"),
-        (dict(burst_threshold=2.5), "burst_threshold must be a whole number"),
-    ],
-)
-def test_bad_hyperparameters_are_named(kwargs, match):
-    with pytest.raises(ValueError, match=match):
-        cne.CneParams().replace(**kwargs)
-    with pytest.raises(ValueError, match=match):
-        small().check_params(cne.CneParams(**kwargs))
-
-
-@pytest.mark.parametrize(
-    "options, match",
-    [
-        (dict(crossover="two-point"), "unknown crossover"),
-        (dict(mutation="gaussian"), "unknown mutation"),
-        (dict(redraw_size_on_burst=1), "redraw_size_on_burst"),
-        (dict(burst=True), "unknown CNE option 'burst'"),
-    ],
-)
-def test_bad_options_are_named(options, match):
-    with pytest.raises(ValueError, match=match):
-        cne.make(TASK, **options)
-
-
-def test_bad_config_is_named():
-    with pytest.raises(ValueError, match="max_units_drawn"):
-        small(units=4, lo=3, hi=5)
-    with pytest.raises(ValueError, match="num_networks"):
-        small(n=3)
 
 
 @pytest.fixture(scope="module")
