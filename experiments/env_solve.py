@@ -12,12 +12,12 @@ import jax
 
 from cosyne_jax import cosyne, evosax_adapter, networks, solve
 from experiments import controller, methods, results
-from experiments.commands.solve import (
+from experiments.commands.arguments import (
     FLAG_SETTINGS,
-    best_provenance,
     check_run_arguments,
     parse_assignment,
 )
+from experiments.commands.solve import best_provenance
 from experiments.execute import execute
 from experiments.io import versions, write_json_atomic
 from physics import checks, gymnax_task

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from cosyne_jax import cosyne
 from experiments import cells, hosts, methods, plots, report, results
-from experiments.commands.solve import (
+from experiments.commands.arguments import (
     add_devices_argument,
     add_seed_arguments,
     add_verify_argument,

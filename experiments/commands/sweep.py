@@ -6,7 +6,7 @@ import argparse
 
 from experiments import grid as grid_lib
 from experiments import hosts, plots, sweep
-from experiments.commands.solve import (
+from experiments.commands.arguments import (
     add_cell_arguments,
     add_devices_argument,
     cell_from_args,

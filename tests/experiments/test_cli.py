@@ -156,7 +156,7 @@ def test_no_verify_and_a_seed_range_reach_the_results_file(tmp_path):
     [("50", (0, 50)), ("0:200", (0, 200)), ("10000:10200", (10_000, 200)), (" 3:4 ", (3, 1))],
 )
 def test_seeds_is_a_count_or_a_range(text, expected):
-    from experiments.commands.solve import parse_seeds
+    from experiments.commands.arguments import parse_seeds
 
     assert parse_seeds(text) == expected
 
