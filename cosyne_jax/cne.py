@@ -144,13 +144,15 @@ class Cne:
                 rows=children,
                 length=num_units * cfg.gene_length,
             )
-        key_hit, key_noise = jax.random.split(key)
-        hit = jax.random.uniform(key_hit, genes.shape) < hparams.mutation_rate
-        hit = hit & children[:, None] & self._gene_mask(num_units)[None, :]
-        noise = operators.truncated_cauchy(
-            key_noise, genes.shape, hparams.cauchy_scale, hparams.cauchy_cut, genes.dtype
+        return ga.mutate_per_gene(
+            key,
+            genes,
+            hparams.mutation_rate,
+            hparams.cauchy_scale,
+            hparams.cauchy_cut,
+            rows=children,
+            genes=self._gene_mask(num_units),
         )
-        return jnp.where(hit, genes + noise, genes)
 
     def tell(
         self,

@@ -12,6 +12,8 @@ population of N genomes of length G (rows), fitness maximised:
   bottom half (ranks N - 1 - 2j and N - 2 - 2j).
 * ``mutate_one_gene``: each row, with probability ``rate``, gets one random gene perturbed by
   Cauchy(scale) noise redrawn while |d| > cut (ESP's ``rndCauchy``: scale 0.3, cut 10).
+* ``mutate_per_gene``: each gene of each selected row, with probability ``rate``, perturbed by
+  the same noise (the rate read per gene rather than per child).
 * ``deltify``: a burst around one genome: every gene of every row := best + Cauchy(scale).
 * ``distinct``: rows of distinct indices, each a uniformly random ordered draw (SANE's random
   networks).
@@ -104,6 +106,30 @@ def mutate_one_gene(
     noise = truncated_cauchy(key_noise, (n,), scale, cut, genomes.dtype)
     onehot = jax.nn.one_hot(gene, g, dtype=genomes.dtype)
     return genomes + jnp.where(hit, noise, 0.0)[:, None] * onehot
+
+
+def mutate_per_gene(
+    key: Array,
+    genomes: Array,
+    rate: Array | float,
+    scale: Array | float,
+    cut: Array | float = 10.0,
+    rows: Array | None = None,
+    genes: Array | None = None,
+) -> Array:
+    """Each gene of each selected row, independently with probability `rate`, += truncated Cauchy.
+
+    `rows` (bool (N,), default all) selects the rows that may mutate; `genes` (bool (G,), default
+    all) the genes that may.
+    """
+    key_hit, key_noise = jax.random.split(key)
+    hit = jax.random.uniform(key_hit, genomes.shape) < rate
+    if rows is not None:
+        hit = hit & rows[:, None]
+    if genes is not None:
+        hit = hit & genes[None, :]
+    noise = truncated_cauchy(key_noise, genomes.shape, scale, cut, genomes.dtype)
+    return jnp.where(hit, genomes + noise, genomes)
 
 
 def deltify(

@@ -21,7 +21,8 @@ ESP grew out of Moriarty's SANE code) on the neuron encoding:
   own network, breed the same way on their pointer lists; each pointer of a child blueprint then
   moves to a random neuron with probability ``pointer_random_rate``, and otherwise, if it names a
   neuron that just bred, to one of that neuron's two children with probability
-  ``pointer_child_rate``. No burst mutation.
+  ``pointer_child_rate``. No burst mutation. ``mutation="per-weight"`` (beyond the paper's
+  reading) mutates each gene of a child with probability ``mutation_rate`` instead.
 
 Children overwrite their neurons' slots in place, so a blueprint pointer always names a slot: one
 that named a replaced neuron now names the child written there. Blueprint crossover and mutation
@@ -44,6 +45,7 @@ import jax.numpy as jnp
 from cosyne_jax import ga, neuron_nets, operators
 from cosyne_jax.sane_types import (  # noqa: F401 (re-exported)
     HPARAM_FIELDS,
+    MUTATIONS,
     NETWORKS,
     POLE_SETTINGS,
     SaneConfig,
@@ -57,7 +59,7 @@ Array = jax.Array
 
 PAPER_NAME = "SANE"
 SECTION = "Section 5.2; Appendix B; Moriarty & Miikkulainen (1996, 1997); Moriarty (1997)"
-OPTIONS = {"network": "auto"}
+OPTIONS = {"network": "auto", "mutation": "one-gene"}
 
 
 def neuron_scores(members: Array, fitness: Array, num_neurons: int, top: int) -> Array:
@@ -147,7 +149,8 @@ class Sane:
         ranked = neurons[order]
         bred = ga.overwrite_bottom(ranked, ga.breed(key_breed, ranked, nb))
         children = jnp.arange(n) >= n - 2 * nb
-        bred = ga.mutate_one_gene(
+        mutate = ga.mutate_one_gene if cfg.mutation == "one-gene" else ga.mutate_per_gene
+        bred = mutate(
             key_mut,
             bred,
             hparams.mutation_rate,
@@ -227,6 +230,7 @@ def _check_options(options: dict) -> dict:
         raise ValueError(f"unknown SANE option {unknown[0]!r}; allowed: {allowed}")
     merged = {**OPTIONS, **options}
     checks.check_choice("network", merged["network"], NETWORKS)
+    checks.check_choice("mutation", merged["mutation"], MUTATIONS)
     return merged
 
 
@@ -234,7 +238,8 @@ def make(task, **options) -> tuple[Sane, neuron_nets.NeuronNetwork]:
     """SANE as Appendix B configures it for `task`, with `options` (see ``OPTIONS``) overriding.
 
     ``network="auto"`` takes ESP's choice (feed-forward for 1a and 2a, fully recurrent with
-    relax 2 for 1b and 2b); the paper does not say which SANE used.
+    relax 2 for 1b and 2b); the paper does not say which SANE used. ``mutation="per-weight"``
+    reads Appendix B's 10 % per gene instead of per child (see ``MUTATIONS``).
     """
     opts = _check_options(options)
     if task.num_poles not in POLE_SETTINGS:
@@ -253,5 +258,6 @@ def make(task, **options) -> tuple[Sane, neuron_nets.NeuronNetwork]:
         num_neurons=n,
         num_blueprints=n_bp,
         evaluations=e,
+        mutation=opts["mutation"],
     )
     return Sane(config), net

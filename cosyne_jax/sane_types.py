@@ -16,6 +16,9 @@ Array = jax.Array
 
 
 NETWORKS = ("auto", "feed_forward", "recurrent")
+# How Appendix B's "mutation rate ... 10%" is read: per child (one gene of each mutated child, as
+# ESP's code reads its own rate) or per gene (each gene of a child on its own).
+MUTATIONS = ("one-gene", "per-weight")
 # Appendix B, per number of poles: (neurons, blueprints, evaluations per generation, network size).
 POLE_SETTINGS = {1: (100, 50, 200, 5), 2: (200, 100, 400, 7)}
 
@@ -31,6 +34,8 @@ class SaneConfig:
       num_blueprints: N_bp, blueprints (each is evaluated every generation).
       evaluations: E, networks per generation: the N_bp blueprints and E - N_bp random ones.
       top_scores: how many of a neuron's best scores its fitness averages (5 in SANE).
+      mutation: ``"one-gene"`` (a child, with probability ``mutation_rate``, gets one gene
+        perturbed) or ``"per-weight"`` (each gene of a child, with that probability).
     """
 
     gene_length: int
@@ -39,6 +44,7 @@ class SaneConfig:
     num_blueprints: int = 50
     evaluations: int = 200
     top_scores: int = 5
+    mutation: str = "one-gene"
 
     def __post_init__(self):
         checks.check_int("gene_length", self.gene_length, minimum=1)
@@ -47,6 +53,7 @@ class SaneConfig:
         checks.check_int("num_blueprints", self.num_blueprints, minimum=4)
         checks.check_int("evaluations", self.evaluations, minimum=self.num_blueprints)
         checks.check_int("top_scores", self.top_scores, minimum=1, maximum=self.evaluations)
+        checks.check_choice("mutation", self.mutation, MUTATIONS)
 
     @property
     def num_weights(self) -> int:

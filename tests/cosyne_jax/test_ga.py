@@ -70,6 +70,24 @@ def test_mutate_one_gene_moves_one_gene_of_hit_rows_only():
     assert np.abs(out).max() <= 10.0  # the cut
 
 
+def test_mutate_per_gene_moves_each_allowed_gene_at_the_rate():
+    genomes = jnp.zeros((4000, 6))
+    rows = jnp.arange(4000) >= 1000
+    genes = jnp.array([True, True, True, True, False, False])
+    out = np.asarray(ga.mutate_per_gene(KEY, genomes, 0.25, 0.3, 10.0, rows=rows, genes=genes))
+    moved = out != 0
+    assert not moved[:1000].any()  # rows not selected never move
+    assert not moved[:, 4:].any()  # masked genes never move
+    # Each allowed gene on its own: the rate per gene, and so several genes in some rows.
+    np.testing.assert_allclose(moved[1000:, :4].mean(axis=0), 0.25, atol=0.03)
+    counts = np.bincount(moved[1000:].sum(axis=1), minlength=5) / 3000
+    np.testing.assert_allclose(counts, [0.75**4, 4 * 0.25 * 0.75**3, 6 * 0.25**2 * 0.75**2,
+                                        4 * 0.25**3 * 0.75, 0.25**4], atol=0.03)  # fmt: skip
+    noise = out[moved]
+    assert np.abs(noise).max() <= 10.0  # the cut
+    np.testing.assert_allclose(np.median(np.abs(noise)), 0.3, rtol=0.1)  # Cauchy(0.3)
+
+
 def test_deltify_is_best_plus_cut_cauchy():
     best = jnp.array([1.0, -2.0, 3.0])
     out = np.asarray(ga.deltify(KEY, best, 4000, 0.3, 10.0))

@@ -156,6 +156,23 @@ def test_neuron_mutation_one_gene_of_children_only():
     assert np.mean(hits) / 8 == pytest.approx(0.1, abs=0.06)  # 160 children
 
 
+def test_per_weight_mutation_moves_genes_of_children_only_at_the_rate():
+    s = small(mutation="per-weight")
+    hp = s.default_params().replace(pointer_child_rate=0.0, mutation_rate=0.5)
+    fit = np.arange(E, dtype=np.float32)
+    moved = []
+    for key in range(20):
+        _, base = generation(s, hp.replace(mutation_rate=0.0), fit, key)
+        _, mut = generation(s, hp, fit, key)
+        order = np.argsort(-np.asarray(base.neuron_fitness), kind="stable")
+        diff = (np.asarray(mut.neurons) != np.asarray(base.neurons))[order]
+        assert not diff[:8].any()  # the parents and the kept half are not mutated
+        moved.append(diff[8:])
+    moved = np.concatenate(moved)  # 160 children x G genes
+    assert moved.mean() == pytest.approx(0.5, abs=0.05)
+    assert (moved.sum(axis=1) > 1).any()  # several genes of one child, unlike "one-gene"
+
+
 def test_blueprints_top_half_survive_and_children_cross_pointer_lists():
     s = small()
     hp = s.default_params().replace(pointer_random_rate=0.0, pointer_child_rate=0.0)

@@ -59,6 +59,10 @@ def test_bad_hyperparameters_are_named(kwargs, match):
 def test_bad_options_and_config_are_named():
     with pytest.raises(ValueError, match="unknown network 'lstm'"):
         sane.make(TASK, network="lstm")
+    with pytest.raises(ValueError, match="unknown mutation 'gauss'"):
+        sane.make(TASK, mutation="gauss")
+    assert sane.make(TASK, mutation="per-weight")[0].config.mutation == "per-weight"
+    assert sane.make(TASK)[0].config.mutation == "one-gene"  # Appendix B read as ESP reads it
     with pytest.raises(ValueError, match="unknown SANE option 'blueprints'"):
         sane.make(TASK, blueprints=10)
     with pytest.raises(ValueError, match="evaluations"):
