@@ -21,8 +21,8 @@ ESP grew out of Moriarty's SANE code) on the neuron encoding:
   own network, breed the same way on their pointer lists; each pointer of a child blueprint then
   moves to a random neuron with probability ``pointer_random_rate``, and otherwise, if it names a
   neuron that just bred, to one of that neuron's two children with probability
-  ``pointer_child_rate``. No burst mutation. ``mutation="per-weight"`` (beyond the paper's
-  reading) mutates each gene of a child with probability ``mutation_rate`` instead.
+  ``pointer_child_rate``. No burst mutation. ``mutation="per-weight"`` (another reading of
+  Appendix B's rate) mutates each gene of a child with probability ``mutation_rate`` instead.
 
 Children overwrite their neurons' slots in place, so a blueprint pointer always names a slot: one
 that named a replaced neuron now names the child written there. Blueprint crossover and mutation

@@ -3,4 +3,6 @@
 
 Commands only parse, check, print and write; the work they describe lives in the library modules
 of ``experiments`` (``cells``, ``results``, ``sweep``, ``report``, ``animation``, ``controller``).
+``arguments`` is not a subcommand: it holds the flags that the commands running cells share
+(``solve``, ``sweep``, ``reproduce``) and their checks.
 """

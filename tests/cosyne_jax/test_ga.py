@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import ga
+from cosyne_jax.operators import truncated_cauchy
 
 KEY = jax.random.key(7)
 
@@ -86,6 +87,19 @@ def test_mutate_per_gene_moves_each_allowed_gene_at_the_rate():
     noise = out[moved]
     assert np.abs(noise).max() <= 10.0  # the cut
     np.testing.assert_allclose(np.median(np.abs(noise)), 0.3, rtol=0.1)  # Cauchy(0.3)
+
+
+def test_mutate_per_gene_draws_its_hits_then_its_noise_from_one_split():
+    # The draws CNE's per-weight mutation made before it called this kernel: its runs keep their
+    # numbers only while the kernel splits and draws in this order.
+    genomes = jax.random.normal(jax.random.key(3), (40, 6))
+    rows, genes = jnp.arange(40) >= 20, jnp.arange(6) < 4
+    key_hit, key_noise = jax.random.split(KEY)
+    hit = (jax.random.uniform(key_hit, genomes.shape) < 0.3) & rows[:, None] & genes[None, :]
+    noise = truncated_cauchy(key_noise, genomes.shape, 0.3, 10.0, genomes.dtype)
+    expected = jnp.where(hit, genomes + noise, genomes)
+    out = ga.mutate_per_gene(KEY, genomes, 0.3, 0.3, 10.0, rows=rows, genes=genes)
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(expected))
 
 
 def test_deltify_is_best_plus_cut_cauchy():

@@ -141,7 +141,7 @@ def test_a_million_point_grid_is_refused_quickly(tmp_path, capsys, no_compute):
     assert "1,000,000" in err or "1000000" in err, err
 
 
-# 7. Flags that do not apply ------------------------------------------------------------------
+# 5. Flags that do not apply ------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -178,7 +178,7 @@ def test_a_budget_below_one_generation_runs_with_a_note(tmp_path, capsys, monkey
     assert "the budget is checked after each whole generation" in capsys.readouterr().out
 
 
-# 8. Controller files given to replay ---------------------------------------------------------
+# 6. Controller files given to replay ---------------------------------------------------------
 
 
 def _heavy(data):
@@ -212,7 +212,7 @@ def test_replay_refuses_a_binary_file(tmp_path, capsys, no_compute):
     refused(["replay", path, "--no-generalization"], capsys, tmp_path, str(path))
 
 
-# 9. Library ----------------------------------------------------------------------------------
+# 7. Library ----------------------------------------------------------------------------------
 
 
 def test_step_refuses_an_integer_state():
@@ -244,7 +244,7 @@ def test_params_are_pytrees_that_tree_map_rebuilds():
     assert np.shape(zeros.pole_masses) == (2,)
 
 
-# 10. Permissions -----------------------------------------------------------------------------
+# 8. Permissions ------------------------------------------------------------------------------
 
 
 def test_results_file_gets_the_umask_permissions(tmp_path):

@@ -15,7 +15,7 @@ import pytest
 from experiments import cli
 from tests.experiments.hostile import REPRODUCE, SWEEP, refused
 
-# 5. --resume on damaged files ----------------------------------------------------------------
+# 1. --resume on damaged files ----------------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +151,7 @@ def test_reproduce_resume_over_a_damaged_cell(finished_reproduction, tmp_path, c
     assert json.loads(cell.read_text())["evaluations"] == original["evaluations"]
 
 
-# 6. Precision --------------------------------------------------------------------------------
+# 2. Precision --------------------------------------------------------------------------------
 
 
 def test_results_record_precision(finished_reproduction, finished_sweep):
