@@ -16,15 +16,13 @@ ESP grew out of Moriarty's SANE code) on the neuron encoding:
 * ``tell``: a neuron's fitness is the mean of the best 5 scores of the networks it took part in
   this generation (Moriarty & Miikkulainen 1997), fewer if it took part in fewer, and 0 if none.
   Neurons breed with ESP's operators (``ga``): the top quarter, parent j with a better-ranked mate,
-  one-point crossover, the children overwrite the bottom half in place, and each gene of each
-  child, with probability ``mutation_rate``, += Cauchy(0.3) cut at 10. Blueprints, scored by their
+  one-point crossover, the children overwrite the bottom half in place, and each child with
+  probability ``mutation_rate`` gets one gene += Cauchy(0.3) cut at 10. Blueprints, scored by their
   own network, breed the same way on their pointer lists; each pointer of a child blueprint then
   moves to a random neuron with probability ``pointer_random_rate``, and otherwise, if it names a
   neuron that just bred, to one of that neuron's two children with probability
-  ``pointer_child_rate``. No burst mutation. ``mutation="one-gene"`` reads Appendix B's rate as
-  ESP's code reads its own instead: a child, with probability ``mutation_rate``, gets one gene
-  perturbed. The per-gene reading is the default because it measures nearer the paper's 2a and
-  2b figures and level on 1a and 1b (docs/baselines.md).
+  ``pointer_child_rate``. No burst mutation. ``mutation="per-weight"`` (another reading of
+  Appendix B's rate) mutates each gene of a child with probability ``mutation_rate`` instead.
 
 Children overwrite their neurons' slots in place, so a blueprint pointer always names a slot: one
 that named a replaced neuron now names the child written there. Blueprint crossover and mutation
@@ -61,7 +59,7 @@ Array = jax.Array
 
 PAPER_NAME = "SANE"
 SECTION = "Section 5.2; Appendix B; Moriarty & Miikkulainen (1996, 1997); Moriarty (1997)"
-OPTIONS = {"network": "auto", "mutation": "per-weight"}
+OPTIONS = {"network": "auto", "mutation": "one-gene"}
 
 
 def neuron_scores(members: Array, fitness: Array, num_neurons: int, top: int) -> Array:
@@ -240,8 +238,8 @@ def make(task, **options) -> tuple[Sane, neuron_nets.NeuronNetwork]:
     """SANE as Appendix B configures it for `task`, with `options` (see ``OPTIONS``) overriding.
 
     ``network="auto"`` takes ESP's choice (feed-forward for 1a and 2a, fully recurrent with
-    relax 2 for 1b and 2b); the paper does not say which SANE used. ``mutation="one-gene"``
-    reads Appendix B's 10 % per child instead of per gene (see ``MUTATIONS``).
+    relax 2 for 1b and 2b); the paper does not say which SANE used. ``mutation="per-weight"``
+    reads Appendix B's 10 % per gene instead of per child (see ``MUTATIONS``).
     """
     opts = _check_options(options)
     if task.num_poles not in POLE_SETTINGS:

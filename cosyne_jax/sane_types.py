@@ -16,10 +16,9 @@ Array = jax.Array
 
 
 NETWORKS = ("auto", "feed_forward", "recurrent")
-# How Appendix B's "mutation rate ... 10%" is read: per gene (each gene of a child on its own, the
-# default: nearer the paper's 2a and 2b figures, docs/baselines.md) or per child (one gene of each
-# mutated child, as ESP's code reads its own 40 %).
-MUTATIONS = ("per-weight", "one-gene")
+# How Appendix B's "mutation rate ... 10%" is read: per child (one gene of each mutated child, as
+# ESP's code reads its own rate) or per gene (each gene of a child on its own).
+MUTATIONS = ("one-gene", "per-weight")
 # Appendix B, per number of poles: (neurons, blueprints, evaluations per generation, network size).
 POLE_SETTINGS = {1: (100, 50, 200, 5), 2: (200, 100, 400, 7)}
 
@@ -35,8 +34,8 @@ class SaneConfig:
       num_blueprints: N_bp, blueprints (each is evaluated every generation).
       evaluations: E, networks per generation: the N_bp blueprints and E - N_bp random ones.
       top_scores: how many of a neuron's best scores its fitness averages (5 in SANE).
-      mutation: ``"per-weight"`` (each gene of a child, with probability ``mutation_rate``, is
-        perturbed) or ``"one-gene"`` (a child, with that probability, gets one gene perturbed).
+      mutation: ``"one-gene"`` (a child, with probability ``mutation_rate``, gets one gene
+        perturbed) or ``"per-weight"`` (each gene of a child, with that probability).
     """
 
     gene_length: int
@@ -45,7 +44,7 @@ class SaneConfig:
     num_blueprints: int = 50
     evaluations: int = 200
     top_scores: int = 5
-    mutation: str = "per-weight"
+    mutation: str = "one-gene"
 
     def __post_init__(self):
         checks.check_int("gene_length", self.gene_length, minimum=1)

@@ -139,7 +139,7 @@ def test_neurons_breed_in_place_and_top_half_keeps_its_slots():
 
 
 def test_neuron_mutation_one_gene_of_children_only():
-    s = small(mutation="one-gene")
+    s = small()
     hp = s.default_params().replace(pointer_child_rate=0.0)
     fit = np.arange(E, dtype=np.float32)
     _, base = generation(s, hp.replace(mutation_rate=0.0), fit)
@@ -153,12 +153,11 @@ def test_neuron_mutation_one_gene_of_children_only():
         _, b = generation(s, hp.replace(mutation_rate=0.0), fit, key)
         _, m = generation(s, hp, fit, key)  # the paper's 10 %
         hits.append(np.any(np.asarray(m.neurons) != np.asarray(b.neurons), axis=1).sum())
-    assert np.mean(hits) / 8 == pytest.approx(0.1, abs=0.06)  # 160 children at 10 %
+    assert np.mean(hits) / 8 == pytest.approx(0.1, abs=0.06)  # 160 children
 
 
 def test_per_weight_mutation_moves_genes_of_children_only_at_the_rate():
-    s = small()  # the default reading
-    assert s.config.mutation == "per-weight"
+    s = small(mutation="per-weight")
     hp = s.default_params().replace(pointer_child_rate=0.0, mutation_rate=0.5)
     fit = np.arange(E, dtype=np.float32)
     moved = []

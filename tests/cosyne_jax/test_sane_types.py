@@ -61,8 +61,8 @@ def test_bad_options_and_config_are_named():
         sane.make(TASK, network="lstm")
     with pytest.raises(ValueError, match="unknown mutation 'gauss'"):
         sane.make(TASK, mutation="gauss")
-    assert sane.make(TASK, mutation="one-gene")[0].config.mutation == "one-gene"
-    assert sane.make(TASK)[0].config.mutation == "per-weight"  # Appendix B's 10 % per gene
+    assert sane.make(TASK, mutation="per-weight")[0].config.mutation == "per-weight"
+    assert sane.make(TASK)[0].config.mutation == "one-gene"  # Appendix B read as ESP reads it
     with pytest.raises(ValueError, match="mutation"):
         sane.SaneConfig(G, Z, N, NBP, E, mutation="per-gene")
     with pytest.raises(ValueError, match="unknown SANE option 'blueprints'"):
