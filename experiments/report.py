@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import cells, paper
+from experiments import cells, paper, results
 from experiments.io import read_json
 
 ROW_TITLES = {
@@ -46,11 +46,23 @@ def read_cell(path: Path, runs: int) -> dict:
     return saved
 
 
-def matches(saved: dict, cell: cells.Cell, runs: tuple, budget: int, dtype: str) -> bool:
+def matches(
+    saved: dict,
+    cell: cells.Cell,
+    runs: tuple,
+    budget: int,
+    dtype: str,
+    strategy: dict | None = None,
+) -> bool:
     """Whether a saved cell was made with these runs (base seed, number, first), budget,
-    settings and precision."""
+    settings and precision, and (given ``strategy``, ``results.describe_strategy`` of the cell's
+    strategy) the same resolved strategy settings (``results.same_strategy``)."""
     cfg = saved.get("config", {})
     seed, seeds, first = runs
+    if strategy is not None and not results.same_strategy(
+        cell.method, cfg.get("strategy"), strategy
+    ):
+        return False
     return (
         cfg.get("seeds") == seeds
         and cfg.get("seed") == seed

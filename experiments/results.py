@@ -11,6 +11,7 @@ ERT), the paper's mean where it has one, ``wall_s``, ``compile_s``, ``progress``
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable
 
 import jax
@@ -71,6 +72,25 @@ def describe_strategy(strategy) -> dict:
     if hasattr(strategy, "config"):
         return dataclasses.asdict(strategy.config)
     return dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
+
+
+# Strategy settings that results files written before the setting existed ran with: a file that
+# lacks one was made under this value (SANE's ``mutation`` came in at d06585c; SANE had mutated
+# one gene per child). ``--resume`` then refuses such a file for a run under another value.
+LEGACY_SETTINGS = {"sane": {"mutation": "one-gene"}}
+
+
+def same_strategy(method: str, recorded, current: dict) -> bool:
+    """Whether a results file's ``strategy`` (``describe_strategy``, as the file recorded it)
+    describes the strategy ``current`` describes: every recorded setting equal, and a setting
+    the file predates equal to its value in ``LEGACY_SETTINGS``. A file that recorded none is
+    held to the legacy settings only."""
+    recorded = {} if recorded is None else recorded
+    if not isinstance(recorded, dict):
+        return False
+    recorded = {**LEGACY_SETTINGS.get(method, {}), **recorded}
+    now = json.loads(json.dumps(current))  # tuples as lists, as a file holds them
+    return all(k in now and now[k] == v for k, v in recorded.items())
 
 
 def per_seed(res) -> dict:

@@ -81,6 +81,9 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
         task=base.task,
         fitness=base.fitness,
         method=base.method,
+        # The resolved settings of the base cell's strategy (the grid's static axes apart), so
+        # that a --resume under another default is refused (results.same_strategy).
+        strategy=results.describe_strategy(cells.build(base)[0]),
         static=base.static,
         traced=base.traced,
         damping_variant=base.damping_variant,
@@ -96,6 +99,19 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
     )
 
 
+def same_spec(saved, spec: dict) -> bool:
+    """Whether a sweep.json's ``spec`` is this sweep's: the same everything, with the strategy's
+    resolved settings compared by ``results.same_strategy`` (files from before they were
+    recorded have none)."""
+    if not isinstance(saved, dict):
+        return False
+    now = json.loads(json.dumps(spec))
+    rest = {k: v for k, v in saved.items() if k != "strategy"}
+    if rest != {k: v for k, v in now.items() if k != "strategy"}:
+        return False
+    return results.same_strategy(now["method"], saved.get("strategy"), now["strategy"])
+
+
 def check_folder(out: Path, spec: dict, resume: bool) -> None:
     """Refuse, before any work, a folder this sweep must not write into."""
     meta = out / "sweep.json"
@@ -103,10 +119,10 @@ def check_folder(out: Path, spec: dict, resume: bool) -> None:
         saved = read_json(meta, "sweep file")
         if not resume:
             raise ValueError(f"{out} already holds a sweep; use --resume or another --out")
-        if not isinstance(saved, dict) or saved.get("spec") != json.loads(json.dumps(spec)):
+        if not isinstance(saved, dict) or not same_spec(saved.get("spec"), spec):
             raise ValueError(
-                f"--resume: {out} was made by a different sweep (task, grid, seeds, budget or "
-                "precision differ); nothing was changed"
+                f"--resume: {out} was made by a different sweep (task, grid, seeds, budget, "
+                "strategy settings or precision differ); nothing was changed"
             )
         return
     if out.exists() and any((out / name).exists() for name in RESULTS_FILES):

@@ -181,3 +181,62 @@ def test_reproduce_resume_refuses_a_cell_made_otherwise(
     data["config"][field] = changed
     cell.write_text(json.dumps(data, indent=2))
     refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, fragment)
+
+
+# 3. Resolved strategy settings ------------------------------------------------------------
+
+
+def test_same_strategy_holds_a_file_to_the_settings_it_predates(monkeypatch):
+    from experiments import results
+
+    now = {"subpop_size": 20, "loop": "g07", "segments": ((0, 5),)}
+    assert results.same_strategy("cosyne", {"subpop_size": 20, "segments": [[0, 5]]}, now)
+    assert not results.same_strategy("cosyne", {"subpop_size": 30}, now)
+    assert not results.same_strategy("cosyne", {"colour": 1}, now)  # a setting gone since
+    assert not results.same_strategy("cosyne", [20], now)
+    assert results.same_strategy("cosyne", None, now)  # no record, no legacy settings
+    # A SANE file from before SANE's mutation setting ran with one gene per child.
+    sane_now = {"network_size": 7, "mutation": "one-gene"}
+    assert results.same_strategy("sane", {"network_size": 7}, sane_now)
+    assert not results.same_strategy("sane", {"network_size": 7}, {**sane_now, "mutation": "x"})
+    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
+    assert not results.same_strategy("cosyne", {"subpop_size": 20}, now)
+
+
+def _without_strategy(path, key):
+    data = json.loads(path.read_text())
+    del data[key]["strategy"]
+    path.write_text(json.dumps(data, indent=2))
+
+
+def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
+    finished_sweep, tmp_path, capsys, monkeypatch, no_compute
+):
+    from experiments import results, sweep
+
+    d = _stopped_copy(finished_sweep, tmp_path)
+    spec = json.loads((d / "sweep.json").read_text())["spec"]
+    assert spec["strategy"]["subpop_size"] == 20 and spec["strategy"]["loop"] == "g07"
+    _without_strategy(d / "sweep.json", "spec")  # as a sweep.json from before it was recorded
+    sweep.check_folder(d, spec, resume=True)  # the defaults of its day are today's: accepted
+    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
+    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
+
+
+def test_reproduce_resume_refuses_a_cell_of_other_strategy_settings(
+    finished_reproduction, tmp_path, capsys, monkeypatch, no_compute
+):
+    from experiments import results
+
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    cell = r / "cells" / "1a__cosyne.json"
+    data = json.loads(cell.read_text())
+    data["config"]["strategy"]["subpop_size"] = 30
+    cell.write_text(json.dumps(data, indent=2))
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "settings")
+    data["config"]["strategy"]["subpop_size"] = 20
+    del data["config"]["strategy"]["loop"]  # as a file from before the loop was a setting
+    cell.write_text(json.dumps(data, indent=2))
+    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
+    refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "settings")
