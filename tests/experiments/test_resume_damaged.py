@@ -209,18 +209,31 @@ def _without_strategy(path, key):
     path.write_text(json.dumps(data, indent=2))
 
 
-def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
-    finished_sweep, tmp_path, capsys, monkeypatch, no_compute
+def test_sweep_resume_refuses_other_recorded_strategy_settings(
+    finished_sweep, tmp_path, capsys, no_compute
 ):
-    from experiments import results, sweep
+    d = _stopped_copy(finished_sweep, tmp_path)
+    data = json.loads((d / "sweep.json").read_text())
+    assert data["spec"]["strategy"]["subpop_size"] == 20  # the default, resolved and recorded
+    data["spec"]["strategy"]["subpop_size"] = 30  # the only difference
+    (d / "sweep.json").write_text(json.dumps(data, indent=2))
+    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
+
+
+def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
+    finished_sweep, tmp_path, capsys, monkeypatch
+):
+    from experiments import results
 
     d = _stopped_copy(finished_sweep, tmp_path)
-    spec = json.loads((d / "sweep.json").read_text())["spec"]
-    assert spec["strategy"]["subpop_size"] == 20 and spec["strategy"]["loop"] == "g07"
     _without_strategy(d / "sweep.json", "spec")  # as a sweep.json from before it was recorded
-    sweep.check_folder(d, spec, resume=True)  # the defaults of its day are today's: accepted
+    kept = (d / "sweep.json").read_text()
     monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
     refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
+    monkeypatch.undo()  # the defaults of its day are today's: it resumes and finishes
+    _resume_sweep(d, capsys)
+    assert _evaluations(d / "results.json") == _evaluations(finished_sweep / "results.json")
+    assert (d / "sweep.json").read_text() == kept
 
 
 def test_reproduce_resume_refuses_a_cell_of_other_strategy_settings(
