@@ -46,22 +46,13 @@ def read_cell(path: Path, runs: int) -> dict:
     return saved
 
 
-def matches(
-    saved: dict,
-    cell: cells.Cell,
-    runs: tuple,
-    budget: int,
-    dtype: str,
-    strategy: dict | None = None,
-) -> bool:
+def matches(saved: dict, cell: cells.Cell, runs: tuple, budget: int, dtype: str) -> bool:
     """Whether a saved cell was made with these runs (base seed, number, first), budget,
-    settings and precision, and (given ``strategy``, ``results.describe_strategy`` of the cell's
-    strategy) the same resolved strategy settings (``results.same_strategy``)."""
+    settings (the strategy's resolved ones too: ``results.same_strategy``) and precision."""
     cfg = saved.get("config", {})
     seed, seeds, first = runs
-    if strategy is not None and not results.same_strategy(
-        cell.method, cfg.get("strategy"), strategy
-    ):
+    strategy = results.describe_strategy(cells.build(cell)[0])
+    if not results.same_strategy(cell.method, cfg.get("strategy"), strategy):
         return False
     return (
         cfg.get("seeds") == seeds

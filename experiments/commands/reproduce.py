@@ -171,8 +171,7 @@ def _saved(path: Path, cell: cells.Cell, args) -> dict | None:
         print(f"{err}; running that cell again", flush=True)
         return None
     runs = (args.seed, args.seeds, args.first_seed)
-    strategy = results.describe_strategy(cells.build(cell)[0])
-    if not report.matches(saved, cell, runs, args.max_evals, results.precision(), strategy):
+    if not report.matches(saved, cell, runs, args.max_evals, results.precision()):
         raise ValueError(
             f"--resume: {path} was made with other seeds, budget, settings, precision or "
             "solver check; nothing was changed"
