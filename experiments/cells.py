@@ -200,6 +200,11 @@ def static_names(method: str) -> tuple[str, ...]:
     return tuple(STATIC)
 
 
+def resolved_static(cell: Cell) -> dict:
+    """Every static setting of the cell's method, by the value the cell runs with."""
+    return {name: cell.setting(name) for name in static_names(cell.method)}
+
+
 def as_option(method: str, name: str, value):
     """A grid value for a static setting, as the setting's type (grids parse numbers as floats)."""
     if methods.is_baseline(method):

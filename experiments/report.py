@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import cells, paper, results
+from experiments import cells, paper, settings
 from experiments.io import read_json
 
 ROW_TITLES = {
@@ -48,19 +48,26 @@ def read_cell(path: Path, runs: int) -> dict:
 
 def matches(saved: dict, cell: cells.Cell, runs: tuple, budget: int, dtype: str) -> bool:
     """Whether a saved cell was made with these runs (base seed, number, first), budget,
-    settings (the strategy's resolved ones too: ``results.same_strategy``) and precision."""
+    settings (compared by resolved value: ``settings.same_settings``) and precision."""
     cfg = saved.get("config", {})
     seed, seeds, first = runs
-    strategy = results.describe_strategy(cells.build(cell)[0])
-    if not results.same_strategy(cell.method, cfg.get("strategy"), strategy):
+    given = cfg.get("settings", {})
+    recorded = dict(
+        strategy=cfg.get("strategy"), static=given.get("static", {}), traced=given.get("traced")
+    )
+    for key in ("options", "hparams"):
+        if key in cfg:
+            recorded[key] = cfg[key]
+    if isinstance(cfg.get("task"), dict) and "physics" in cfg["task"]:
+        recorded["physics"] = cfg["task"]["physics"]
+    if not settings.same_settings(cell.method, recorded, settings.settings_of(cell)):
         return False
     return (
         cfg.get("seeds") == seeds
         and cfg.get("seed") == seed
         and cfg.get("first_seed", 0) == first
         and cfg.get("max_evaluations") == budget
-        and cfg.get("settings", {}).get("traced") == cell.traced
-        and cfg.get("settings", {}).get("preset") == cell.preset
+        and given.get("preset") == cell.preset
         # Files from before precision was recorded were float32 runs.
         and cfg.get("precision", "float32") == dtype
         # Files from before the solver check were made without it.

@@ -11,7 +11,6 @@ ERT), the paper's mean where it has one, ``wall_s``, ``compile_s``, ``progress``
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable
 
 import jax
@@ -74,25 +73,6 @@ def describe_strategy(strategy) -> dict:
     return dict(algorithm=strategy.algorithm, population_size=strategy.population_size)
 
 
-# Strategy settings that results files written before the setting existed ran with: a file that
-# lacks one was made under this value (SANE's ``mutation`` came in at d06585c; SANE had mutated
-# one gene per child). ``--resume`` then refuses such a file for a run under another value.
-LEGACY_SETTINGS = {"sane": {"mutation": "one-gene"}}
-
-
-def same_strategy(method: str, recorded, current: dict) -> bool:
-    """Whether a results file's ``strategy`` (``describe_strategy``, as the file recorded it)
-    describes the strategy ``current`` describes: every recorded setting equal, and a setting
-    the file predates equal to its value in ``LEGACY_SETTINGS``. A file that recorded none is
-    held to the legacy settings only."""
-    recorded = {} if recorded is None else recorded
-    if not isinstance(recorded, dict):
-        return False
-    recorded = {**LEGACY_SETTINGS.get(method, {}), **recorded}
-    now = json.loads(json.dumps(current))  # tuples as lists, as a file holds them
-    return all(k in now and now[k] == v for k, v in recorded.items())
-
-
 def per_seed(res) -> dict:
     """A SolveResult's per-seed lists and their statistics, as the results JSON holds them."""
     evals = np.asarray(res.evaluations)
@@ -130,6 +110,8 @@ def describe_config(
         strategy=describe_strategy(strategy),
         hparams=hparam_leaves(hp),
         settings=dict(preset=cell.preset, static=cell.static, traced=cell.traced),
+        # Every static option's value, defaults included (--resume compares it: settings.py).
+        options=cells.resolved_static(cell),
         network=dict(kind=net.kind, reading=cell.setting("network"), num_weights=net.num_weights),
         task=controller.describe_task(task, params),
         seed=seed,

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cosyne_jax import solve
-from experiments import cells, checkpoint, hosts, results
+from experiments import cells, checkpoint, hosts, results, settings
 from experiments.execute import execute
 from experiments.grid import Plan, cell_for, plan
 from experiments.io import read_json, versions, write_json_atomic, write_text_atomic
@@ -81,11 +81,9 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
         task=base.task,
         fitness=base.fitness,
         method=base.method,
-        # The resolved settings of the base cell's strategy (the grid's static axes apart), so
-        # that a --resume under another default is refused (results.same_strategy).
-        strategy=results.describe_strategy(cells.build(base)[0]),
-        static=base.static,
-        traced=base.traced,
+        # The base cell's settings as given and resolved (the grid's axes apart), so that a
+        # --resume under another default is refused and one that names a default is not.
+        **settings.settings_of(base),
         damping_variant=base.damping_variant,
         preset=base.preset,
         verify=base.verify,
@@ -100,16 +98,14 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
 
 
 def same_spec(saved, spec: dict) -> bool:
-    """Whether a sweep.json's ``spec`` is this sweep's: the same everything, with the strategy's
-    resolved settings compared by ``results.same_strategy`` (files from before they were
-    recorded have none)."""
+    """Whether a sweep.json's ``spec`` is this sweep's: the same everything, the settings compared
+    by resolved value (``settings.same_settings``; files from before those were recorded have
+    fewer)."""
     if not isinstance(saved, dict):
         return False
     now = json.loads(json.dumps(spec))
-    rest = {k: v for k, v in saved.items() if k != "strategy"}
-    if rest != {k: v for k, v in now.items() if k != "strategy"}:
-        return False
-    return results.same_strategy(now["method"], saved.get("strategy"), now["strategy"])
+    rest = lambda d: {k: v for k, v in d.items() if k not in settings.KEYS}
+    return rest(saved) == rest(now) and settings.same_settings(now["method"], saved, now)
 
 
 def check_folder(out: Path, spec: dict, resume: bool) -> None:

@@ -186,23 +186,6 @@ def test_reproduce_resume_refuses_a_cell_made_otherwise(
 # 3. Resolved strategy settings ------------------------------------------------------------
 
 
-def test_same_strategy_holds_a_file_to_the_settings_it_predates(monkeypatch):
-    from experiments import results
-
-    now = {"subpop_size": 20, "loop": "g07", "segments": ((0, 5),)}
-    assert results.same_strategy("cosyne", {"subpop_size": 20, "segments": [[0, 5]]}, now)
-    assert not results.same_strategy("cosyne", {"subpop_size": 30}, now)
-    assert not results.same_strategy("cosyne", {"colour": 1}, now)  # a setting gone since
-    assert not results.same_strategy("cosyne", [20], now)
-    assert results.same_strategy("cosyne", None, now)  # no record, no legacy settings
-    # A SANE file from before SANE's mutation setting ran with one gene per child.
-    sane_now = {"network_size": 7, "mutation": "one-gene"}
-    assert results.same_strategy("sane", {"network_size": 7}, sane_now)
-    assert not results.same_strategy("sane", {"network_size": 7}, {**sane_now, "mutation": "x"})
-    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
-    assert not results.same_strategy("cosyne", {"subpop_size": 20}, now)
-
-
 def _without_strategy(path, key):
     data = json.loads(path.read_text())
     del data[key]["strategy"]
@@ -223,12 +206,12 @@ def test_sweep_resume_refuses_other_recorded_strategy_settings(
 def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
     finished_sweep, tmp_path, capsys, monkeypatch
 ):
-    from experiments import results
+    from experiments import settings
 
     d = _stopped_copy(finished_sweep, tmp_path)
     _without_strategy(d / "sweep.json", "spec")  # as a sweep.json from before it was recorded
     kept = (d / "sweep.json").read_text()
-    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
+    monkeypatch.setitem(settings.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
     refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
     monkeypatch.undo()  # the defaults of its day are today's: it resumes and finishes
     _resume_sweep(d, capsys)
@@ -239,7 +222,7 @@ def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
 def test_reproduce_resume_refuses_a_cell_of_other_strategy_settings(
     finished_reproduction, tmp_path, capsys, monkeypatch, no_compute
 ):
-    from experiments import results
+    from experiments import settings
 
     r = tmp_path / "R"
     shutil.copytree(finished_reproduction, r)
@@ -251,5 +234,26 @@ def test_reproduce_resume_refuses_a_cell_of_other_strategy_settings(
     data["config"]["strategy"]["subpop_size"] = 20
     del data["config"]["strategy"]["loop"]  # as a file from before the loop was a setting
     cell.write_text(json.dumps(data, indent=2))
-    monkeypatch.setitem(results.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
+    monkeypatch.setitem(settings.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
     refused([*REPRODUCE, "--out", r, "--resume"], capsys, tmp_path, "settings")
+
+
+def test_resume_naming_the_defaults_goes_on(
+    finished_sweep, finished_reproduction, tmp_path, capsys, no_compute
+):
+    from tests.experiments.hostile import Computed
+
+    named = ["--subpop-size", "20", "--set", "cauchy_scale=3", "--set", "gravity=-9.8"]
+    d = _stopped_copy(finished_sweep, tmp_path)
+    with pytest.raises(Computed):  # past every check, into the computing the tripwire stops
+        cli.main([*SWEEP, *named, "--out", str(d), "--resume"])
+    refused([*SWEEP, "--subpop-size", "30", "--out", d, "--resume"], capsys, tmp_path, "differ")
+    r = tmp_path / "R"
+    shutil.copytree(finished_reproduction, r)
+    kept = (r / "cells" / "1a__cosyne.json").read_text()
+    named = ["--set", "cosyne:cauchy_scale=3", "--set", "cosyne:gravity=-9.8"]
+    capsys.readouterr()
+    assert cli.main([*REPRODUCE, *named, "--out", str(r), "--resume"]) == 0, capsys.readouterr()
+    assert (r / "cells" / "1a__cosyne.json").read_text() == kept  # reused, not run again
+    other = ["--set", "cosyne:cauchy_scale=2", "--out", r, "--resume"]
+    refused([*REPRODUCE, *other], capsys, tmp_path, "settings")
