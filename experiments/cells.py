@@ -163,12 +163,13 @@ def _check_options(method: str, values: dict) -> None:
             raise ValueError(f"option {name} of {method} must be a {want.__name__}, got {value!r}")
 
 
-def parse_option(method: str, text: str) -> tuple[str, Any]:
-    """``NAME=VALUE`` for a baseline's static option, the value read as its default's type."""
+def parse_option(method: str, text: str, where: str = "--option") -> tuple[str, Any]:
+    """``NAME=VALUE`` for a baseline's static option, the value read as its default's type
+    (``where`` names the flag in errors)."""
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not name:
-        raise ValueError(f"--option expects NAME=VALUE, got {text!r}")
+        raise ValueError(f"{where} expects NAME=VALUE, got {text!r}")
     if not methods.is_baseline(method):
         raise ValueError(f"--option is for the baselines ({', '.join(_baselines())}), not {method}")
     known = methods.options(method)
@@ -186,10 +187,10 @@ def parse_option(method: str, text: str) -> tuple[str, Any]:
         if isinstance(default, int):
             return name, int(value)
         if isinstance(default, float):
-            return name, parse_number(value, f"--option {name}")
+            return name, parse_number(value, f"{where} {name}")
     except ValueError:
         kind = type(default).__name__
-        raise ValueError(f"--option {name}: {value!r} is not a valid {kind}") from None
+        raise ValueError(f"{where} {name}: {value!r} is not a valid {kind}") from None
     return name, value
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from experiments import cells
+from experiments import cells, methods
 
 MAX_CONFIGS = 10_000  # beyond this, expanding and checking the grid alone takes minutes
 MAX_RUNS = 1_000_000  # configurations x seeds
@@ -23,12 +23,18 @@ def _number(name: str, text: str) -> float:
     return cells.parse_number(text, f"grid {name}")
 
 
-def parse_axis(text: str) -> tuple[str, list]:
-    """``name=v1,v2,...`` or ``name=start:stop:count`` (inclusive linear spacing)."""
+def parse_axis(text: str, method: str = "cosyne") -> tuple[str, list]:
+    """``name=v1,v2,...`` or ``name=start:stop:count`` (inclusive linear spacing); a baseline's
+    static option (``methods.options``) takes a list of values of its default's type."""
     name, sep, values = text.partition("=")
     name = name.strip()
     if not sep or not name or not values.strip():
         raise ValueError(f"grid axis must look like name=v1,v2,... or name=a:b:n, got {text!r}")
+    if methods.is_baseline(method) and name in methods.options(method):
+        # Checked against the method's choices with the rest of the grid (plan).
+        return name, [
+            cells.parse_option(method, f"{name}={v.strip()}", "grid")[1] for v in values.split(",")
+        ]
     if name in cells.STATIC_CHOICES:
         out = [v.strip() for v in values.split(",")]
         for v in out:
@@ -57,13 +63,14 @@ def parse_axis(text: str) -> tuple[str, list]:
     return name, out
 
 
-def parse_grid(items: list[str]) -> dict[str, list]:
-    """Axes from ``name=values`` strings, in the order given (the first varies slowest)."""
+def parse_grid(items: list[str], method: str = "cosyne") -> dict[str, list]:
+    """Axes from ``name=values`` strings, in the order given (the first varies slowest), for
+    ``method`` (whose options parse as their own types)."""
     if not items:
         raise ValueError("the grid is empty: give at least one axis, e.g. mutation_rate=0.1,0.3")
     grid: dict[str, list] = {}
     for item in items:
-        name, values = parse_axis(item)
+        name, values = parse_axis(item, method)
         if name in grid:
             raise ValueError(f"grid axis {name!r} given twice")
         if len(set(values)) != len(values):

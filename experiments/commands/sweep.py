@@ -42,7 +42,7 @@ def check(args) -> None:
     checks.check_int("--checkpoint-every", args.checkpoint_every, minimum=1)
     out = check_output_folder(args.out, "--out") if hosts.leader() else None
     base = check_cell(args)
-    grid = grid_lib.parse_grid(args.grid)
+    grid = grid_lib.parse_grid(args.grid, base.method)
     grid_lib.plan(base, grid, args.seeds, args.batch_runs)
     spec = sweep.spec_of(
         base, grid, args.seeds, args.seed, args.max_evals, args.batch_runs, args.first_seed
@@ -53,7 +53,7 @@ def check(args) -> None:
 
 def run(args) -> int:
     base = cell_from_args(args)
-    grid = grid_lib.parse_grid(args.grid)
+    grid = grid_lib.parse_grid(args.grid, base.method)
     plan = grid_lib.plan(base, grid, args.seeds, args.batch_runs)
     print(
         f"sweep of {len(plan.configs)} configurations x {args.seeds} seeds on task {base.row} "

@@ -76,6 +76,26 @@ def test_plan_validates_before_tracing_and_groups_static_settings():
         assert len({plan.configs[i]["subpop_size"] for i in b}) == 1
 
 
+def test_a_baselines_options_are_grid_axes():
+    grid = grid_lib.parse_grid(["mutation=one-gene,per-weight", "mutation_rate=0.1,0.2"], "sane")
+    assert grid == {"mutation": ["one-gene", "per-weight"], "mutation_rate": [0.1, 0.2]}
+    sane = cells.Cell(task="1a", method="sane")
+    plan = grid_lib.plan(sane, grid, 2, 1024)
+    assert len(plan.batches) == 2  # one program per reading, both rates in it
+    for batch in plan.batches:
+        (reading,) = {plan.configs[i]["mutation"] for i in batch}
+        strategy, _, _ = cells.build(grid_lib.cell_for(sane, plan.configs[batch[0]]))
+        assert strategy.config.mutation == reading
+    esp = grid_lib.parse_grid(["grow=true,false", "subpop_size=10,20"], "esp")
+    assert esp == {"grow": [True, False], "subpop_size": [10, 20]}
+    with pytest.raises(ValueError, match="unknown mutation 'sideways'; allowed: 'one-gene'"):
+        grid_lib.plan(sane, grid_lib.parse_grid(["mutation=sideways"], "sane"), 2, 64)
+    with pytest.raises(ValueError, match="grid grow: 'maybe' is not a valid bool"):
+        grid_lib.parse_grid(["grow=maybe"], "esp")
+    with pytest.raises(ValueError, match="'per-weight' is not one of fixed, self-adaptive"):
+        grid_lib.parse_grid(["mutation=per-weight"])  # CoSyNE's own mutation setting
+
+
 def test_rows_equal_solve_with_the_same_seeds(tmp_path):
     rows = sweep.run(
         BASE, {"mutation_rate": [0.2, 0.4]}, seeds=3, out=tmp_path, max_evaluations=3000, log=str
