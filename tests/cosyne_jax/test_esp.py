@@ -1,8 +1,6 @@
 """ESP (Section 5.2, Appendix B): init / ask / tell against their definitions, and a solve of 1a."""
 
-import collections
 import dataclasses
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -10,53 +8,20 @@ import numpy as np
 import pytest
 
 from cosyne_jax import esp, solve
-from physics import episode, tasks
-
-TASK_1A, TASK_1B = tasks.make("1a"), tasks.make("1b")
-ESP_1A, NET_1A = esp.make(TASK_1A)
-
-
-def small(task=TASK_1B, **options):
-    """A small ESP for tests of the operators: n = 8 (nb = 2), P = 80, 3 of 6 slots active, b 3."""
-    options = {"subpop_size": 8, "max_units": 6, "initial_units": 3, "burst_threshold": 3,
-               **options}  # fmt: skip
-    return esp.make(task, **options)
-
-
-TELL_TRACES = collections.Counter()  # strategy -> times its jitted tell was traced
-
-
-@functools.cache
-def jitted(strategy):
-    """(init, ask, tell) compiled once per strategy (it is hashable); tell counts its traces."""
-
-    def tell(key, state, population, fitness, hparams):
-        TELL_TRACES[strategy] += 1
-        return strategy.tell(key, state, population, fitness, hparams)
-
-    return jax.jit(strategy.init), jax.jit(strategy.ask), jax.jit(tell)
-
-
-FR, FR_NET = small()  # FR: gene [3 inputs | 6 recurrent]; the used genes are the first 6
-HP = FR.default_params()
-
-
-def start(strategy=FR, hp=None):
-    return jitted(strategy)[0](jax.random.key(0), strategy.default_params() if hp is None else hp)
-
-
-def told(strategy, state, fitness, key=1, hp=None):
-    """One generation: ask, then tell `fitness` (-inf where a row is not evaluated)."""
-    _, ask, tell = jitted(strategy)
-    hp = strategy.default_params() if hp is None else hp
-    pop, state = ask(jax.random.key(100 + key), state, hp)
-    fitness = jnp.where(state.evaluate, jnp.asarray(fitness, jnp.float32), -jnp.inf)
-    return tell(jax.random.key(key), state, pop, fitness, hp)
-
-
-def constant_fitness(strategy, value=5.0):
-    return jnp.full((strategy.population_size,), value)
-
+from physics import episode
+from tests.cosyne_jax.esp_helpers import (
+    ESP_1A,
+    FR,
+    FR_NET,
+    HP,
+    NET_1A,
+    TASK_1A,
+    TELL_TRACES,
+    constant_fitness,
+    jitted,
+    start,
+    told,
+)
 
 # init and ask -----------------------------------------------------------------------------------
 
@@ -167,7 +132,7 @@ def test_nan_fitness_counts_as_the_worst():
     assert float(new.best_fitness) == 78.0
 
 
-# stagnation, burst and the lesion test ----------------------------------------------------------
+# stagnation and burst (the lesion test: test_esp_lesion.py) ---------------------------------------
 
 
 def test_burst_after_threshold_generations_without_progress():
@@ -192,94 +157,6 @@ def test_burst_after_threshold_generations_without_progress():
     for g in range(8):
         st = told(FR, st, flat + g, key=g)
     assert int(st.resets) == 0
-
-
-def _to_lesion_test(strategy=FR, b=3, active=None):
-    """Flat fitness: a burst at generation b (a gain over -inf), a lesion test due after 2 b."""
-    st = start(strategy)
-    flat = constant_fitness(strategy)
-    for g in range(2 * b - 1):
-        st = told(strategy, st, flat, key=g)
-        assert not bool(st.lesioning)
-    assert int(st.resets) == 1
-    st = told(strategy, st, flat, key=2 * b)
-    assert bool(st.lesioning) and int(st.resets) == 1
-    if active is not None:  # first slots active: row 0 and one row per active unit evaluated
-        rows = jnp.arange(strategy.population_size) <= sum(active)
-        st = dataclasses.replace(st, active=jnp.asarray(active, bool), evaluate=rows)
-    pop, st = jitted(strategy)[1](jax.random.key(5), st, strategy.default_params())
-    return pop, st
-
-
-def _lesion_tell(strategy, pop, st, intact, lesioned, hp=None):
-    fit = np.full(strategy.population_size, -np.inf, np.float32)
-    fit[0] = intact
-    fit[1 : 1 + len(lesioned)] = lesioned
-    hp = strategy.default_params() if hp is None else hp
-    return jitted(strategy)[2](jax.random.key(6), st, pop, jnp.asarray(fit), hp)
-
-
-def test_lesion_generation_evaluates_the_best_network_intact_and_without_each_unit():
-    pop, st = _to_lesion_test()
-    assert np.flatnonzero(np.asarray(st.evaluate)).tolist() == [0, 1, 2, 3]  # 1 + 3 active
-    genes, mask = FR_NET.split(np.asarray(pop))
-    for r in range(4):
-        np.testing.assert_array_equal(genes[r], np.asarray(st.center))
-    want = [[1, 1, 1, 0, 0, 0], [0, 1, 1, 0, 0, 0], [1, 0, 1, 0, 0, 0], [1, 1, 0, 0, 0, 0]]
-    np.testing.assert_array_equal(mask[:4], want)
-    # FR: the output is the first active unit, so lesioning slot 0 hands the output to slot 1.
-    carry, y = FR_NET.apply(jnp.asarray(pop[1]), FR_NET.init_carry(), jnp.array([0.3, -0.2, 0.0]))
-    assert float(y) == float(carry[1]) and float(carry[0]) == 0.0
-
-
-def test_lesion_that_keeps_the_fitness_removes_the_unit_then_bursts():
-    pop, st = _to_lesion_test()
-    new = _lesion_tell(FR, pop, st, 100.0, [30.0, 85.0, 90.0])  # slot 2 is dispensable
-    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 0, 0, 0, 0])
-    assert int(new.units_removed) == 1 and int(new.units_added) == 0
-    assert int(new.resets) == 2 and not bool(new.lesioning) and bool(new.evaluate.all())
-    assert float(new.center_fitness) == 90.0  # the center is now the lesioned network
-    assert float(new.phase_best) == -np.inf and int(new.perf_count) == 0
-    delta = np.asarray(new.neurons[:2]) - np.asarray(new.center[:2])[:, None, :]
-    assert np.median(np.abs(delta)) < 0.6  # burst around the center
-    # A threshold above 0.9 keeps the unit: a subpopulation is added instead.
-    keep = _lesion_tell(FR, pop, st, 100.0, [30.0, 85.0, 90.0], HP.replace(lesion_threshold=0.95))
-    np.testing.assert_array_equal(np.asarray(keep.active), [1, 1, 1, 1, 0, 0])
-
-
-def test_lesion_that_hurts_adds_a_fresh_subpopulation():
-    pop, st = _to_lesion_test()
-    new = _lesion_tell(FR, pop, st, 100.0, [10.0, 50.0, 79.0])  # every unit matters
-    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 1, 1, 0, 0])
-    assert int(new.units_added) == 1 and int(new.resets) == 2
-    fresh = np.asarray(new.neurons[3])
-    assert np.abs(fresh).max() <= 6.0 and fresh.std() > 2.0  # random, not burst around anything
-    center, old = np.asarray(new.center), np.asarray(st.center)
-    np.testing.assert_array_equal(center[3], fresh[0])
-    # FR: every unit gets a new random weight from the new unit (gene position 3 + slot 3).
-    assert not np.any(center[:3, 6] == old[:3, 6])
-    np.testing.assert_array_equal(np.delete(center[:3], 6, axis=1), np.delete(old[:3], 6, axis=1))
-    delta = np.asarray(new.neurons[:3]) - center[:3, None, :]
-    assert np.median(np.abs(delta)) < 0.6
-    assert float(new.center_fitness) == 100.0
-
-
-def test_unit_limits_min_one_max_units():
-    pop, st = _to_lesion_test(active=[1, 0, 0, 0, 0, 0])
-    new = _lesion_tell(FR, pop, st, 10.0, [10.0])  # dispensable, but the last unit stays
-    np.testing.assert_array_equal(np.asarray(new.active), [1, 1, 0, 0, 0, 0])
-    pop, st = _to_lesion_test(active=[1] * 6)
-    new = _lesion_tell(FR, pop, st, 10.0, [0.0] * 6)  # indispensable, but no slot is free
-    assert bool(new.active.all()) and int(new.units_added) == 0 and int(new.resets) == 2
-
-
-def test_without_grow_stagnation_only_bursts():
-    strategy, _ = small(grow=False)
-    st = start(strategy)
-    for g in range(9):
-        st = told(strategy, st, constant_fitness(strategy), key=g)
-        assert not bool(st.lesioning) and bool(st.evaluate.all())
-    assert int(st.resets) == 3 and int(st.units_added + st.units_removed) == 0
 
 
 # the JAX contract -------------------------------------------------------------------------------
