@@ -104,10 +104,7 @@ def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
             f"the grid has {size:,} configurations x {seeds:,} seeds = {size * seeds:,} runs; "
             f"the limit is {MAX_CONFIGS:,} configurations and {MAX_RUNS:,} runs: split the sweep"
         )
-    names = list(grid)
-    configs = tuple(
-        dict(zip(names, combo, strict=True)) for combo in itertools.product(*grid.values())
-    )
+    configs = expand(grid)
     groups: dict[tuple, list[int]] = {}
     for i, config in enumerate(configs):
         cells.inputs(cell_for(base, config))  # validates static values and ranges
@@ -120,6 +117,14 @@ def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
         size = math.ceil(len(members) / count)  # balanced batches: padding < one batch's worth
         batches += [tuple(members[j : j + size]) for j in range(0, len(members), size)]
     return Plan(configs, tuple(batches), base.method)
+
+
+def expand(grid: dict) -> tuple[dict, ...]:
+    """The grid's configurations, in order (the first axis varies slowest)."""
+    names = list(grid)
+    return tuple(
+        dict(zip(names, combo, strict=True)) for combo in itertools.product(*grid.values())
+    )
 
 
 def cell_for(base: cells.Cell, config: dict) -> cells.Cell:

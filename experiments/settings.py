@@ -5,21 +5,26 @@ run that made it, or its numbers would mix two configurations. The files record 
 two forms: as the user gave it (``static``: the options, ``traced``: ``--set`` and the like) and
 as it was resolved (``strategy``: the strategy's static configuration, defaults and "auto" sizes
 filled in; ``options``: every static option's value; ``hparams``: every traced hyperparameter;
-``physics``: the cart's constants). ``same_settings`` compares the resolved forms, so:
+``physics``: the cart's constants). A reproduction's cell is one configuration, compared by
+``same_settings``; a sweep is one per grid point, and each point resolves on its own (an axis
+can change what another setting defaults to: CMA-ES's restart rule follows its population size),
+so ``sweep.json`` records a digest of every point's resolved settings (``digest``). Either way:
 
 - a default that changed between builds cannot carry a resumed run onto the new value unnoticed
   (the file records the value it ran with, and the run now resolves another);
 - giving a default's value explicitly (``--option mutation=one-gene``, ``--subpop-size 20``,
   ``--set mutation_rate=...``) resumes a run made without it, since both resolve alike.
 
-Files from before a resolved form was recorded fall back: a strategy setting the file predates is
-held to the value runs had then (``LEGACY_SETTINGS``), and an option or traced setting is compared
-as given, with today's default for what was not given.
+Files from before the resolved forms were recorded fall back to the settings as given, compared
+literally; a strategy setting such a file predates is held to the option it gave, else to the
+value runs had then (``LEGACY_SETTINGS``), so that naming that value resumes it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+from collections.abc import Iterable
 
 from experiments import cells, controller, results
 
@@ -28,14 +33,15 @@ from experiments import cells, controller, results
 # one gene per child). ``--resume`` then refuses such a file for a run under another value.
 LEGACY_SETTINGS = {"sane": {"mutation": "one-gene"}}
 
-# The keys of ``settings_of``: what a file records of its settings, given and resolved.
-KEYS = ("strategy", "options", "hparams", "physics", "static", "traced")
+# The keys of ``settings_of``: what a file records of its settings, resolved, then given.
+RESOLVED = ("strategy", "options", "hparams", "physics")
+KEYS = (*RESOLVED, "static", "traced")
 
 
-def settings_of(cell: cells.Cell) -> dict:
-    """A cell's settings as given (``static``, ``traced``) and resolved (the rest), as JSON holds
-    them (tuples as lists)."""
-    strategy, _, task = cells.build(cell)
+def settings_of(cell: cells.Cell, built=None) -> dict:
+    """A cell's settings, resolved and as given (``KEYS``), as JSON holds them (tuples as
+    lists). ``built``: the cell's ``cells.build``, where the caller has it."""
+    strategy, _, task = cells.build(cell) if built is None else built
     hp = cells.hyperparameters(strategy, cell)
     params = cells.physics_params(task, cell.traced)
     out = dict(
@@ -47,6 +53,22 @@ def settings_of(cell: cells.Cell) -> dict:
         traced=cell.traced,
     )
     return json.loads(json.dumps(out))
+
+
+def digest(grid_cells: Iterable[cells.Cell]) -> str:
+    """A SHA-256 of every cell's resolved settings, in order: equal exactly when each cell
+    resolves alike (an option the strategy resolves, such as an "auto" size, is counted by the
+    strategy's value, not by whether it was named)."""
+    built: dict[str, tuple] = {}
+    points = []
+    for cell in grid_cells:
+        key = json.dumps(cell.static, sort_keys=True)
+        if key not in built:  # one strategy per static combination, as the sweep compiles
+            built[key] = cells.build(cell)
+        s = settings_of(cell, built[key])
+        s["options"] = {k: v for k, v in s["options"].items() if k not in s["strategy"]}
+        points.append({k: s[k] for k in RESOLVED})
+    return hashlib.sha256(json.dumps(points, sort_keys=True).encode()).hexdigest()
 
 
 def same_strategy(method: str, recorded, current: dict, given: dict | None = None) -> bool:
@@ -64,39 +86,51 @@ def same_strategy(method: str, recorded, current: dict, given: dict | None = Non
 
 
 def same_settings(method: str, saved: dict, now: dict) -> bool:
-    """Whether the settings a file recorded (``saved``: any of ``KEYS``) are those of the run
-    ``now`` (``settings_of``), compared by resolved value where the file recorded it."""
+    """Whether the settings a file recorded for one configuration (``saved``: any of ``KEYS``)
+    are those of the run ``now`` (``settings_of``): by resolved value where the file recorded
+    ``hparams`` and ``physics``, else as given."""
     now = json.loads(json.dumps(now))
-    if not same_strategy(method, saved.get("strategy"), now["strategy"], saved.get("static")):
+    given = saved.get("static", {})
+    if not (isinstance(given, dict) and set(given) <= set(now["options"])):
+        return False  # an option this method no longer has
+    if not same_strategy(method, saved.get("strategy"), now["strategy"], given):
         return False
-    if not _same_options(method, saved, now):
-        return False
-    if "hparams" in saved and "physics" in saved:
-        return _recorded_equal(saved["hparams"], now["hparams"]) and _recorded_equal(
-            saved["physics"], now["physics"]
-        )
-    return saved.get("traced", {}) == now["traced"]
+    if "hparams" not in saved or "physics" not in saved:
+        return _same_given(method, saved, now) and saved.get("traced", {}) == now["traced"]
+    recorded = saved.get("options")
+    if recorded is None:
+        resolved = _same_given(method, saved, now)
+    else:
+        resolved = _same_options(method, saved, now)
+    return (
+        resolved
+        and _recorded_equal(saved["hparams"], now["hparams"])
+        and _recorded_equal(saved["physics"], now["physics"])
+    )
 
 
 def _same_options(method: str, saved: dict, now: dict) -> bool:
-    options, given, recorded = now["options"], saved.get("static", {}), saved.get("options")
-    if not isinstance(given, dict) or not set(given) <= set(options):
-        return False
-    if recorded is not None and not (isinstance(recorded, dict) and set(recorded) <= set(options)):
+    """Every option by its recorded resolved value; a strategy setting by the strategy's."""
+    recorded, options = saved["options"], now["options"]
+    if not (isinstance(recorded, dict) and set(recorded) <= set(options)):
         return False
     strategy = saved.get("strategy") if isinstance(saved.get("strategy"), dict) else {}
     legacy = LEGACY_SETTINGS.get(method, {})
     for name, value in options.items():
-        # A strategy setting is compared resolved by same_strategy ("auto" sizes filled in).
         if name in now["strategy"] and (name in strategy or name in legacy):
-            continue
-        if recorded is not None and name in recorded:
-            was = recorded[name]
-        else:  # an older file: as given, None (not given) being the default
-            was = value if given.get(name) is None else given[name]
-        if was != value:
+            continue  # compared resolved by same_strategy ("auto" sizes filled in)
+        if recorded.get(name, value) != value:
             return False
     return True
+
+
+def _same_given(method: str, saved: dict, now: dict) -> bool:
+    """An older file's options as given (None for not given), but a legacy strategy setting,
+    which ``same_strategy`` holds to the value it ran with, may be named or not."""
+    given = saved.get("static", {})
+    legacy = LEGACY_SETTINGS.get(method, {})
+    names = (set(given) | set(now["static"])) - set(legacy)
+    return all(given.get(n) == now["static"].get(n) for n in names)
 
 
 def _recorded_equal(recorded, current: dict) -> bool:

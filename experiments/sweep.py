@@ -34,7 +34,7 @@ import numpy as np
 from cosyne_jax import solve
 from experiments import cells, checkpoint, hosts, results, settings
 from experiments.execute import execute
-from experiments.grid import Plan, cell_for, plan
+from experiments.grid import Plan, cell_for, expand, plan
 from experiments.io import read_json, versions, write_json_atomic, write_text_atomic
 
 FORMAT = "cosyne-jax-sweep"
@@ -81,9 +81,11 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
         task=base.task,
         fitness=base.fitness,
         method=base.method,
-        # The base cell's settings as given and resolved (the grid's axes apart), so that a
-        # --resume under another default is refused and one that names a default is not.
+        # The base cell's settings as given and resolved, and a digest of every grid point's
+        # resolved settings (what --resume compares: a run under another default is refused,
+        # one that names a default is not; experiments.settings).
         **settings.settings_of(base),
+        settings_digest=settings.digest(cell_for(base, c) for c in expand(grid)),
         damping_variant=base.damping_variant,
         preset=base.preset,
         verify=base.verify,
@@ -98,14 +100,20 @@ def spec_of(base, grid, seeds, seed, max_evals, batch_runs, first=0) -> dict:
 
 
 def same_spec(saved, spec: dict) -> bool:
-    """Whether a sweep.json's ``spec`` is this sweep's: the same everything, the settings compared
-    by resolved value (``settings.same_settings``; files from before those were recorded have
-    fewer)."""
+    """Whether a sweep.json's ``spec`` is this sweep's: the same everything, every grid point's
+    settings by resolved value (``settings_digest``); files from before the digest compare the
+    settings as given (``settings.same_settings``)."""
     if not isinstance(saved, dict):
         return False
     now = json.loads(json.dumps(spec))
-    rest = lambda d: {k: v for k, v in d.items() if k not in settings.KEYS}
-    return rest(saved) == rest(now) and settings.same_settings(now["method"], saved, now)
+    skip = (*settings.KEYS, "settings_digest")
+    rest = lambda d: {k: v for k, v in d.items() if k not in skip}
+    if rest(saved) != rest(now):
+        return False
+    if "settings_digest" in saved:
+        return saved["settings_digest"] == now["settings_digest"]
+    given = {k: v for k, v in saved.items() if k not in settings.RESOLVED or k == "strategy"}
+    return settings.same_settings(now["method"], given, now)
 
 
 def check_folder(out: Path, spec: dict, resume: bool) -> None:
@@ -118,7 +126,7 @@ def check_folder(out: Path, spec: dict, resume: bool) -> None:
         if not isinstance(saved, dict) or not same_spec(saved.get("spec"), spec):
             raise ValueError(
                 f"--resume: {out} was made by a different sweep (task, grid, seeds, budget, "
-                "strategy settings or precision differ); nothing was changed"
+                "settings or precision differ); nothing was changed"
             )
         return
     if out.exists() and any((out / name).exists() for name in RESULTS_FILES):

@@ -187,20 +187,29 @@ def test_reproduce_resume_refuses_a_cell_made_otherwise(
 
 
 def _without_strategy(path, key):
+    """As a file from before the resolved settings were recorded."""
+    from experiments import settings
+
     data = json.loads(path.read_text())
-    del data[key]["strategy"]
+    for name in (*settings.RESOLVED, "settings_digest"):
+        data[key].pop(name, None)
     path.write_text(json.dumps(data, indent=2))
 
 
-def test_sweep_resume_refuses_other_recorded_strategy_settings(
-    finished_sweep, tmp_path, capsys, no_compute
+def test_sweep_resume_refuses_a_run_under_another_default(
+    finished_sweep, tmp_path, capsys, monkeypatch, no_compute
 ):
+    from experiments import paper
+
     d = _stopped_copy(finished_sweep, tmp_path)
     data = json.loads((d / "sweep.json").read_text())
     assert data["spec"]["strategy"]["subpop_size"] == 20  # the default, resolved and recorded
-    data["spec"]["strategy"]["subpop_size"] = 30  # the only difference
+    monkeypatch.setitem(paper.SUBPOP_SIZE, "1a", 30)  # as if a later build changed it
+    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "settings")
+    data["spec"]["settings_digest"] = "0" * 64  # a point resolved otherwise
     (d / "sweep.json").write_text(json.dumps(data, indent=2))
-    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
+    monkeypatch.undo()
+    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "settings")
 
 
 def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
@@ -212,7 +221,7 @@ def test_sweep_resume_holds_an_older_spec_to_its_day_defaults(
     _without_strategy(d / "sweep.json", "spec")  # as a sweep.json from before it was recorded
     kept = (d / "sweep.json").read_text()
     monkeypatch.setitem(settings.LEGACY_SETTINGS, "cosyne", {"loop": "algorithm2"})
-    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "strategy settings")
+    refused([*SWEEP, "--out", d, "--resume"], capsys, tmp_path, "settings")
     monkeypatch.undo()  # the defaults of its day are today's: it resumes and finishes
     _resume_sweep(d, capsys)
     assert _evaluations(d / "results.json") == _evaluations(finished_sweep / "results.json")

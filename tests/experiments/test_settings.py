@@ -1,11 +1,14 @@
 """``experiments.settings``: what --resume compares (resolved values) and older files' fallback."""
 
+import json
+
 import pytest
 
 from cosyne_jax import sane
 from experiments import cells, settings
 
 SANE_2B = cells.Cell(task="2b", method="sane")
+ONE_GENE = {"mutation": "one-gene"}
 
 
 def _same(saved_cell: cells.Cell, now_cell: cells.Cell) -> bool:
@@ -130,3 +133,51 @@ def test_older_files_compare_what_was_given():
 def test_damaged_or_foreign_records_are_another_run(damage):
     recorded = settings.settings_of(SANE_2B)
     assert not settings.same_settings("sane", {**recorded, **damage}, settings.settings_of(SANE_2B))
+
+
+def _spec(cell: cells.Cell, grid: dict) -> dict:
+    from experiments import sweep
+
+    return sweep.spec_of(cell, grid, 4, 0, 1000, 64)
+
+
+def _same_sweep(saved: dict, now: dict) -> bool:
+    from experiments import sweep
+
+    return sweep.same_spec(json.loads(json.dumps(saved)), now)
+
+
+def test_every_grid_point_resolves_on_its_own():
+    # CMA-ES's restart rule follows its population size, an axis here: naming the base's
+    # default for it would change the other point.
+    cmaes = cells.Cell(task="2a", method="cmaes")
+    grid = {"population_size": [6, 30]}
+    named = cmaes.replace(traced={"restart_gens": 34})
+    assert settings.settings_of(named)["hparams"] == settings.settings_of(cmaes)["hparams"]
+    assert not _same_sweep(_spec(cmaes, grid), _spec(named, grid))
+    evosax = cells.Cell(task="1b", method="evosax:CMA_ES")
+    grid = {"network": ["one-unit", "hidden-output"]}
+    fixed = evosax.replace(static={"population_size": 8})  # the one-unit network's default
+    assert not _same_sweep(_spec(evosax, grid), _spec(fixed, grid))
+    # Named defaults that no axis moves resume.
+    cosyne, grid = cells.Cell(task="1a"), {"mutation_rate": [0.1, 0.3]}
+    both = cosyne.replace(static={"subpop_size": 20}, traced={"cauchy_scale": 3.0})
+    assert _same_sweep(_spec(cosyne, grid), _spec(both, grid))
+    assert not _same_sweep(_spec(cosyne, grid), _spec(cosyne, {"mutation_rate": [0.1, 0.2]}))
+
+
+def test_an_older_sweep_compares_its_settings_as_given():
+    def older(cell, grid):
+        spec = _spec(cell, grid)
+        return {k: v for k, v in spec.items() if k not in (*settings.RESOLVED, "settings_digest")}
+
+    cosyne, grid = cells.Cell(task="1a"), {"mutation_rate": [0.1]}
+    assert _same_sweep(older(cosyne, grid), _spec(cosyne, grid))
+    for static in ({"network": "hidden-output"}, {"loop": "algorithm2"}, {"subpop_size": 30}):
+        assert not _same_sweep(older(cosyne, grid), _spec(cosyne.replace(static=static), grid))
+    assert not _same_sweep(older(cosyne, grid), _spec(cosyne.replace(traced={"gravity": -9}), grid))
+    # SANE's sweeps from before the mutation option: one gene per child, named or not.
+    grid = {"mutation_rate": [0.1]}
+    assert _same_sweep(older(SANE_2B, grid), _spec(SANE_2B.replace(static=ONE_GENE), grid))
+    for static in ({"mutation": "per-weight"}, {"network": "feed_forward"}):
+        assert not _same_sweep(older(SANE_2B, grid), _spec(SANE_2B.replace(static=static), grid))
