@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
 from typing import Any
 
@@ -41,9 +42,24 @@ def _evosax():
     return algorithms
 
 
+@functools.cache
 def available() -> tuple[str, ...]:
-    """Names of the evosax strategies the adapter can run (distribution-based ones)."""
-    return tuple(sorted(_evosax().distribution_based_algorithms))
+    """Names of the evosax strategies the adapter can run: the distribution-based ones that need
+    nothing beyond a population size and a solution's shape (evosax's RandomSearch wants a
+    sampling function, the SV_ ones a number of populations; those are left out)."""
+    algorithms = _evosax().distribution_based_algorithms
+    return tuple(sorted(n for n, cls in algorithms.items() if not _needs_more(cls)))
+
+
+def _needs_more(cls) -> bool:
+    """Whether ``cls``'s constructor has a required argument besides the two the adapter gives."""
+    try:
+        params = inspect.signature(cls).parameters.values()
+    except (TypeError, ValueError):  # no signature to read: let construction say
+        return False
+    given = ("population_size", "solution")
+    plain = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return any(p.kind in plain and p.default is p.empty and p.name not in given for p in params)
 
 
 def default_population_size(num_weights: int) -> int:

@@ -68,3 +68,18 @@ def test_bad_names_are_reported():
         evosax_adapter.make(NET, "SimpleGA")
     with pytest.raises(ValueError, match="has no hyperparameter"):
         evosax_adapter.make(NET, "CMA_ES").default_params(sigma_typo=1.0)
+
+
+def test_available_strategies_are_the_ones_the_adapter_can_build():
+    import evosax.algorithms
+
+    names = evosax_adapter.available()
+    every = evosax.algorithms.distribution_based_algorithms
+    assert {"CMA_ES", "SimpleES", "Open_ES"} <= set(names) <= set(every)
+    for name in names:  # the adapter gives a population size and a solution's shape only
+        evosax_adapter.make(NET, name)._es  # noqa: B018 -- constructing it is the test
+    for name in sorted(set(every) - set(names)):  # e.g. RandomSearch: its sampling function
+        with pytest.raises(TypeError, match="required"):
+            every[name](population_size=8, solution=jnp.zeros((NET.num_weights,)))
+        with pytest.raises(ValueError, match=f"unknown evosax strategy '{name}'"):
+            evosax_adapter.make(NET, name)
