@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import evosax_adapter, networks, neuron_nets, rwg
+from cosyne_jax.options import int_option, merge_options
 from physics import checks
 
 Array = jax.Array
@@ -265,10 +266,10 @@ class Cmaes:
 def make(task, **options) -> tuple[Cmaes, networks.Network | neuron_nets.NeuronNetwork]:
     """CMA-ES for `task`: options ``network``, ``hidden_units``, ``population_size``,
     ``restart``."""
-    opts = rwg.check_options(options, OPTIONS, PAPER_NAME)
+    opts = merge_options(options, OPTIONS, PAPER_NAME)
     checks.check_choice("network", opts["network"], NETWORKS)
     checks.check_choice("restart", opts["restart"], RESTARTS)
-    units = rwg.check_int_option("hidden_units", opts["hidden_units"])
+    units = int_option("hidden_units", opts["hidden_units"])
     if opts["network"] == "one-unit":
         net = networks.for_task(task)
     else:
@@ -276,6 +277,6 @@ def make(task, **options) -> tuple[Cmaes, networks.Network | neuron_nets.NeuronN
     num_free, _ = rwg.fixed_tail(net)
     size = opts["population_size"]
     size = evosax_adapter.default_population_size(num_free) if size is None else size
-    size = rwg.check_int_option("population_size", size, minimum=2)
+    size = int_option("population_size", size, minimum=2)
     config = CmaesConfig(net.num_weights, num_free, size, opts["restart"], opts["network"])
     return Cmaes(config), net

@@ -48,6 +48,7 @@ from cosyne_jax.cne_types import (  # noqa: F401 (re-exported)
     CneState,
     check_params,
 )
+from cosyne_jax.options import merge_options
 from physics import checks
 
 Array = jax.Array
@@ -205,11 +206,7 @@ class Cne:
 
 
 def _check_options(options: dict) -> dict:
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        allowed = ", ".join(OPTIONS)
-        raise ValueError(f"unknown CNE option {unknown[0]!r}; allowed: {allowed}")
-    merged = {**OPTIONS, **options}
+    merged = merge_options(options, OPTIONS, PAPER_NAME)
     checks.check_choice("crossover", merged["crossover"], CROSSOVERS)
     checks.check_choice("mutation", merged["mutation"], MUTATIONS)
     if not isinstance(merged["redraw_size_on_burst"], bool):

@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import neuron_nets, operators, rwg
+from cosyne_jax.options import int_option, merge_options
 from physics import checks
 
 Array = jax.Array
@@ -266,10 +267,10 @@ class Ep:
 
 def make(task, **options) -> tuple[Ep, neuron_nets.NeuronNetwork]:
     """EP for `task`: options ``mu`` (2048), ``q`` (10), ``hidden`` (10 or, e.g., 5)."""
-    opts = rwg.check_options(options, OPTIONS, PAPER_NAME)
-    mu = rwg.check_int_option("mu", opts["mu"])
-    q = rwg.check_int_option("q", opts["q"])
-    hidden = rwg.check_int_option("hidden", opts["hidden"])
+    opts = merge_options(options, OPTIONS, PAPER_NAME)
+    mu = int_option("mu", opts["mu"])
+    q = int_option("q", opts["q"])
+    hidden = int_option("hidden", opts["hidden"])
     net = neuron_nets.for_task(task, max_units=hidden)
     num_free, _ = rwg.fixed_tail(net)
     return Ep(EpConfig(net.num_weights, num_free, mu, q, hidden)), net

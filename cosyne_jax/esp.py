@@ -53,6 +53,7 @@ from cosyne_jax.esp_types import (  # noqa: F401 (re-exported)
     EspState,
     check_params,
 )
+from cosyne_jax.options import merge_options
 
 Array = jax.Array
 
@@ -314,13 +315,9 @@ def make(task, **options) -> tuple[Esp, neuron_nets.NeuronNetwork]:
     Returns the strategy and the network it evolves (``neuron_nets.for_task(task, max_units,
     relax)``: FF for 1a and 2a, FR for 1b and 2b).
     """
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        allowed = ", ".join(OPTIONS)
-        raise ValueError(f"unknown ESP option {unknown[0]!r}; allowed: {allowed}")
+    opts = merge_options(options, OPTIONS, PAPER_NAME)
     if task.name not in SUBPOP_SIZES:
         raise ValueError(f"ESP has no Appendix B settings for task {task.name!r}")
-    opts = {**OPTIONS, **options}
     if opts["subpop_size"] is None:
         opts["subpop_size"] = SUBPOP_SIZES[task.name]
     if opts["burst_threshold"] is None:

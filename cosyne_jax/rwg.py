@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import networks, neuron_nets, operators
+from cosyne_jax.options import int_option, merge_options
 from physics import checks
 
 Array = jax.Array
@@ -184,34 +185,15 @@ class Rwg:
         )
 
 
-def check_options(options: dict, allowed: dict, method: str) -> dict:
-    """``allowed`` updated with ``options``, or ValueError naming an unknown option."""
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise ValueError(
-            f"unknown {method} option(s) {', '.join(map(repr, unknown))}; allowed: "
-            + ", ".join(allowed)
-        )
-    return {**allowed, **options}
-
-
-def check_int_option(name: str, value, minimum: int = 1) -> int:
-    """An integer option >= minimum, or ValueError naming it (bools and floats refused)."""
-    try:
-        return checks.check_int(name, value, minimum=minimum)
-    except TypeError as err:
-        raise ValueError(str(err)) from err
-
-
 def make(task, **options) -> tuple[Rwg, networks.Network | neuron_nets.NeuronNetwork]:
     """RWG for `task`: options ``network`` ("one-unit" | "esp") and ``batch`` (default m)."""
-    opts = check_options(options, OPTIONS, PAPER_NAME)
+    opts = merge_options(options, OPTIONS, PAPER_NAME)
     checks.check_choice("network", opts["network"], NETWORKS)
     one_unit = opts["network"] == "one-unit"
     net = networks.for_task(task) if one_unit else neuron_nets.for_task(task)
     # CoSyNE's generation size on the task: the paper's subpopulation size m (Appendix B).
     batch = opts["batch"]
     batch = (20 if task.num_poles == 1 else 30) if batch is None else batch
-    batch = check_int_option("batch", batch)
+    batch = int_option("batch", batch)
     num_free, _ = fixed_tail(net)
     return Rwg(RwgConfig(net.num_weights, num_free, batch, opts["network"])), net

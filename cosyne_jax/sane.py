@@ -43,6 +43,7 @@ import jax
 import jax.numpy as jnp
 
 from cosyne_jax import ga, neuron_nets, operators
+from cosyne_jax.options import merge_options
 from cosyne_jax.sane_types import (  # noqa: F401 (re-exported)
     HPARAM_FIELDS,
     MUTATIONS,
@@ -224,11 +225,7 @@ class Sane:
 
 
 def _check_options(options: dict) -> dict:
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        allowed = ", ".join(OPTIONS)
-        raise ValueError(f"unknown SANE option {unknown[0]!r}; allowed: {allowed}")
-    merged = {**OPTIONS, **options}
+    merged = merge_options(options, OPTIONS, PAPER_NAME)
     checks.check_choice("network", merged["network"], NETWORKS)
     checks.check_choice("mutation", merged["mutation"], MUTATIONS)
     return merged
