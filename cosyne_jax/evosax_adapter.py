@@ -42,7 +42,6 @@ def _evosax():
     return algorithms
 
 
-@functools.cache
 def available() -> tuple[str, ...]:
     """Names of the evosax strategies the adapter can run: the distribution-based ones that need
     nothing beyond a population size and a solution's shape (evosax's RandomSearch wants a
