@@ -50,6 +50,7 @@ def available() -> tuple[str, ...]:
     return tuple(sorted(n for n, cls in algorithms.items() if not _needs_more(cls)))
 
 
+@functools.cache
 def _needs_more(cls) -> bool:
     """Whether ``cls``'s constructor has a required argument besides the two the adapter gives."""
     try:
@@ -57,8 +58,30 @@ def _needs_more(cls) -> bool:
     except (TypeError, ValueError):  # no signature to read: let construction say
         return False
     given = ("population_size", "solution")
-    plain = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
-    return any(p.kind in plain and p.default is p.empty and p.name not in given for p in params)
+    named = (
+        inspect.Parameter.POSITIONAL_ONLY,
+        inspect.Parameter.POSITIONAL_OR_KEYWORD,
+        inspect.Parameter.KEYWORD_ONLY,
+    )
+    return any(p.kind in named and p.default is p.empty and p.name not in given for p in params)
+
+
+@functools.lru_cache(maxsize=256)
+def population_problem(name: str, population_size: int, num_weights: int) -> str | None:
+    """Why evosax's ``name`` cannot run a generation of ``population_size`` networks of
+    ``num_weights`` weights (None if it can): its constructor refuses the size (the antithetic
+    ones want it even), or its ``ask`` returns another number of rows. Traced, not run."""
+    try:
+        es = _algorithm(name, population_size, num_weights)
+        with _evosax_numpy():
+            params = es.default_params
+            key, mean = jax.random.key(0), jnp.zeros((num_weights,))
+            rows = jax.eval_shape(lambda k: es.ask(k, es.init(k, mean, params), params)[0], key)
+    except Exception as err:  # noqa: BLE001 -- evosax asserts; report whatever it raised
+        return f"{type(err).__name__}: {err}"
+    if rows.shape[0] != population_size:
+        return f"its ask returns {rows.shape[0]} networks"
+    return None
 
 
 def default_population_size(num_weights: int) -> int:
@@ -158,6 +181,12 @@ class EvosaxStrategy:
                 f"unknown evosax strategy {self.algorithm!r}; distribution-based ones: "
                 + ", ".join(names)
             )
+        problem = population_problem(self.algorithm, self.population_size, self.num_weights)
+        if problem is not None:
+            raise ValueError(
+                f"evosax {self.algorithm} cannot run population_size {self.population_size} "
+                f"({problem}); give another, e.g. {self.population_size + 1}"
+            )
 
     @property
     def _es(self):
@@ -222,7 +251,13 @@ class EvosaxStrategy:
 
 
 def make(network, algorithm: str, population_size: int | None = None) -> EvosaxStrategy:
-    """An evosax strategy evolving ``network``'s weights (default lambda: 4 + floor(3 ln n))."""
+    """An evosax strategy evolving ``network``'s weights (default lambda: 4 + floor(3 ln n), made
+    even where the strategy needs it)."""
     n = network.num_weights
-    size = default_population_size(n) if population_size is None else population_size
+    if population_size is not None:
+        return EvosaxStrategy(algorithm, n, population_size)
+    size = default_population_size(n)
+    # The antithetic strategies (Open_ES, PGPE, ARS, ...) want an even size: round lambda up.
+    if algorithm in available() and population_problem(algorithm, size, n) is not None:
+        size += 1
     return EvosaxStrategy(algorithm, n, size)

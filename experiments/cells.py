@@ -189,7 +189,7 @@ def parse_option(method: str, text: str, where: str = "--option") -> tuple[str, 
         if isinstance(default, float):
             return name, parse_number(value, f"{where} {name}")
     except ValueError:
-        kind = type(default).__name__
+        kind = "bool (true, false, 1 or 0)" if isinstance(default, bool) else type(default).__name__
         raise ValueError(f"{where} {name}: {value!r} is not a valid {kind}") from None
     return name, value
 
@@ -210,7 +210,8 @@ def as_option(method: str, name: str, value):
     """A grid value for a static setting, as the setting's type (grids parse numbers as floats)."""
     if methods.is_baseline(method):
         default = methods.options(method).get(name)
-        if isinstance(default, bool) or not isinstance(default, int):
+        # None: a size chosen per task unless given, a whole number (as parse_option reads it).
+        if isinstance(default, bool) or not isinstance(default, int | None):
             return value
         if isinstance(value, float) and value == int(value):
             return int(value)

@@ -24,18 +24,24 @@ def _number(name: str, text: str) -> float:
 
 
 def parse_axis(text: str, method: str = "cosyne") -> tuple[str, list]:
-    """``name=v1,v2,...`` or ``name=start:stop:count`` (inclusive linear spacing); a baseline's
-    static option (``methods.options``) takes a list of values of its default's type."""
+    """``name=v1,v2,...`` or ``name=start:stop:count`` (inclusive linear spacing). A baseline's
+    static option (``methods.options``) takes values of its default's type: words and booleans
+    as ``--option`` reads them, whole numbers as a list or a range."""
     name, sep, values = text.partition("=")
     name = name.strip()
     if not sep or not name or not values.strip():
         raise ValueError(f"grid axis must look like name=v1,v2,... or name=a:b:n, got {text!r}")
-    if methods.is_baseline(method) and name in methods.options(method):
-        # Checked against the method's choices with the rest of the grid (plan).
-        return name, [
-            cells.parse_option(method, f"{name}={v.strip()}", "grid")[1] for v in values.split(",")
-        ]
-    if name in cells.STATIC_CHOICES:
+    whole = name in cells.INTEGER_SETTINGS
+    if methods.is_baseline(method):
+        options = methods.options(method)
+        if name in cells.STATIC and name not in options:  # CoSyNE's, not this method's
+            raise unknown_parameter(name, method)
+        default = options.get(name, 0.0)
+        if isinstance(default, str | bool):  # checked with the rest of the grid (plan)
+            values = [v.strip() for v in values.split(",")]
+            return name, [cells.parse_option(method, f"{name}={v}", "grid")[1] for v in values]
+        whole = whole or (name in options and not isinstance(default, float))
+    elif name in cells.STATIC_CHOICES:
         out = [v.strip() for v in values.split(",")]
         for v in out:
             if v not in cells.STATIC_CHOICES[name]:
@@ -56,11 +62,19 @@ def parse_axis(text: str, method: str = "cosyne") -> tuple[str, list]:
         out = [float(v) for v in np.linspace(start, stop, count)]
     else:
         out = [_number(name, v) for v in values.split(",")]
-    if name in cells.INTEGER_SETTINGS:
+    if whole:
         if any(v != int(v) for v in out):
             raise ValueError(f"grid {name}: values must be integers, got {values!r}")
         out = [int(v) for v in out]
     return name, out
+
+
+def unknown_parameter(name: str, method: str) -> ValueError:
+    """The error for a grid axis ``method`` has no setting for, listing those it has."""
+    known = set(cells.static_names(method)) | set(cells.traced_names(method))
+    return ValueError(
+        f"unknown grid parameter {name!r} for {method}; known: " + ", ".join(sorted(known))
+    )
 
 
 def parse_grid(items: list[str], method: str = "cosyne") -> dict[str, list]:
@@ -94,9 +108,10 @@ def plan(base: cells.Cell, grid: dict, seeds: int, batch_runs: int) -> Plan:
     allowed = set(static) | set(cells.traced_names(base.method))
     for name in grid:
         if name not in allowed:
+            raise unknown_parameter(name, base.method)
+        if base.static.get(name) is not None or name in base.traced:
             raise ValueError(
-                f"unknown grid parameter {name!r} for {base.method}; known: "
-                + ", ".join(sorted(allowed))
+                f"{name} is both a grid axis and a fixed setting of the sweep; give it once"
             )
     size = math.prod(len(v) for v in grid.values())
     if size > MAX_CONFIGS or size * seeds > MAX_RUNS:

@@ -76,8 +76,21 @@ def test_available_strategies_are_the_ones_the_adapter_can_build():
     names = evosax_adapter.available()
     every = evosax.algorithms.distribution_based_algorithms
     assert {"CMA_ES", "SimpleES", "Open_ES"} <= set(names) <= set(every)
+    # 2a's network: 7 weights, so CMA-ES's lambda is 9, odd, which the antithetic ones refuse.
+    net = networks.for_task(tasks.make("2a"))
+    lam = evosax_adapter.default_population_size(net.num_weights)
+    assert lam == 9
     for name in names:  # the adapter gives a population size and a solution's shape only
-        evosax_adapter.make(NET, name)._es  # noqa: B018 -- constructing it is the test
+        strategy = evosax_adapter.make(net, name)
+        assert strategy.population_size in (lam, lam + 1)
+        n = strategy.population_size
+        assert evosax_adapter.population_problem(name, n, net.num_weights) is None
+    assert evosax_adapter.make(net, "Open_ES").population_size == 10
+    assert evosax_adapter.make(net, "CMA_ES").population_size == 9
+    with pytest.raises(ValueError, match="cannot run population_size 9 .*even.*e.g. 10"):
+        evosax_adapter.make(net, "Open_ES", population_size=9)
+    with pytest.raises(ValueError, match="ESMC cannot run population_size 9 .*returns 8"):
+        evosax_adapter.make(net, "ESMC", population_size=9)
     for name in sorted(set(every) - set(names)):  # e.g. RandomSearch: its sampling function
         with pytest.raises(TypeError, match="required"):
             every[name](population_size=8, solution=jnp.zeros((NET.num_weights,)))

@@ -94,6 +94,27 @@ def test_a_baselines_options_are_grid_axes():
         grid_lib.parse_grid(["grow=maybe"], "esp")
     with pytest.raises(ValueError, match="'per-weight' is not one of fixed, self-adaptive"):
         grid_lib.parse_grid(["mutation=per-weight"])  # CoSyNE's own mutation setting
+    # Whole-number options take ranges and whole floats; CoSyNE's settings are not RWG's.
+    assert grid_lib.parse_grid(["subpop_size=10:30:3", "max_units=8.0,9"], "esp") == {
+        "subpop_size": [10, 20, 30],
+        "max_units": [8, 9],
+    }
+    with pytest.raises(ValueError, match="grid subpop_size: values must be integers"):
+        grid_lib.parse_grid(["subpop_size=10.5"], "esp")
+    with pytest.raises(ValueError, match="unknown grid parameter 'mutation' for rwg"):
+        grid_lib.parse_grid(["mutation=per-weight"], "rwg")
+
+
+def test_an_axis_fixed_by_a_flag_too_is_refused():
+    for base in (
+        cells.Cell(task="1a", static={"subpop_size": 10}),
+        cells.Cell(task="1a", traced={"mutation_rate": 0.2}),
+        cells.Cell(task="1a", method="esp", static={"grow": False}),
+    ):
+        (name,) = {**base.static, **base.traced}
+        value = 0.3 if name == "mutation_rate" else (True if name == "grow" else 20)
+        with pytest.raises(ValueError, match=f"{name} is both a grid axis and a fixed setting"):
+            grid_lib.plan(base, {name: [value]}, 2, 64)
 
 
 def test_rows_equal_solve_with_the_same_seeds(tmp_path):
