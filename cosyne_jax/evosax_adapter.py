@@ -67,21 +67,38 @@ def _needs_more(cls) -> bool:
 
 
 @functools.lru_cache(maxsize=256)
-def population_problem(name: str, population_size: int, num_weights: int) -> str | None:
-    """Why evosax's ``name`` cannot run a generation of ``population_size`` networks of
-    ``num_weights`` weights (None if it can): its constructor refuses the size (the antithetic
-    ones want it even), or its ``ask`` returns another number of rows. Traced, not run."""
+def construction_problem(name: str, population_size: int, num_weights: int) -> str | None:
+    """Why evosax's ``name`` refuses to be built for ``population_size`` networks of
+    ``num_weights`` weights (the antithetic ones assert an even size), or None."""
     try:
-        es = _algorithm(name, population_size, num_weights)
-        with _evosax_numpy():
-            params = es.default_params
-            key, mean = jax.random.key(0), jnp.zeros((num_weights,))
-            rows = jax.eval_shape(lambda k: es.ask(k, es.init(k, mean, params), params)[0], key)
+        _algorithm(name, population_size, num_weights)
     except Exception as err:  # noqa: BLE001 -- evosax asserts; report whatever it raised
         return f"{type(err).__name__}: {err}"
+    return None
+
+
+@functools.lru_cache(maxsize=256)
+def population_problem(name: str, population_size: int, num_weights: int) -> str | None:
+    """Why evosax's ``name`` cannot run a generation of ``population_size`` networks (None if
+    it can): its constructor refuses the size, or its ``ask`` returns another number of rows
+    (ESMC asks 8 of 9). Traced with ``eval_shape``, not run: about 0.6 s the first time."""
+    problem = construction_problem(name, population_size, num_weights)
+    if problem is not None:
+        return problem
+    es = _algorithm(name, population_size, num_weights)
+    with _evosax_numpy():
+        params, key, mean = es.default_params, jax.random.key(0), jnp.zeros((num_weights,))
+        rows = jax.eval_shape(lambda k: es.ask(k, es.init(k, mean, params), params)[0], key)
     if rows.shape[0] != population_size:
         return f"its ask returns {rows.shape[0]} networks"
     return None
+
+
+def _size_error(name: str, population_size: int, problem: str) -> ValueError:
+    return ValueError(
+        f"evosax {name} cannot run population_size {population_size} ({problem}); give "
+        f"another, e.g. {population_size + 1}"
+    )
 
 
 def default_population_size(num_weights: int) -> int:
@@ -181,12 +198,10 @@ class EvosaxStrategy:
                 f"unknown evosax strategy {self.algorithm!r}; distribution-based ones: "
                 + ", ".join(names)
             )
-        problem = population_problem(self.algorithm, self.population_size, self.num_weights)
+        # The constructor's own checks here (cheap); a mismatch of ask's rows when ask is traced.
+        problem = construction_problem(self.algorithm, self.population_size, self.num_weights)
         if problem is not None:
-            raise ValueError(
-                f"evosax {self.algorithm} cannot run population_size {self.population_size} "
-                f"({problem}); give another, e.g. {self.population_size + 1}"
-            )
+            raise _size_error(self.algorithm, self.population_size, problem)
 
     @property
     def _es(self):
@@ -224,6 +239,9 @@ class EvosaxStrategy:
     ) -> tuple[Array, EvosaxState]:
         with _evosax_numpy():
             population, inner = self._es.ask(key, state.inner, hparams.inner)
+        if population.shape[0] != self.population_size:  # static: raised while tracing
+            problem = f"its ask returns {population.shape[0]} networks"
+            raise _size_error(self.algorithm, self.population_size, problem)
         return population, dataclasses.replace(state, inner=inner)
 
     def tell(
@@ -257,7 +275,8 @@ def make(network, algorithm: str, population_size: int | None = None) -> EvosaxS
     if population_size is not None:
         return EvosaxStrategy(algorithm, n, population_size)
     size = default_population_size(n)
-    # The antithetic strategies (Open_ES, PGPE, ARS, ...) want an even size: round lambda up.
-    if algorithm in available() and population_problem(algorithm, size, n) is not None:
+    # The antithetic strategies (Open_ES, PGPE, ARS, ...) want an even size: round an odd
+    # lambda up where the strategy cannot run it (only odd ones are traced to find out).
+    if size % 2 and algorithm in available() and population_problem(algorithm, size, n):
         size += 1
     return EvosaxStrategy(algorithm, n, size)

@@ -76,23 +76,28 @@ def test_available_strategies_are_the_ones_the_adapter_can_build():
     names = evosax_adapter.available()
     every = evosax.algorithms.distribution_based_algorithms
     assert {"CMA_ES", "SimpleES", "Open_ES"} <= set(names) <= set(every)
-    # 2a's network: 7 weights, so CMA-ES's lambda is 9, odd, which the antithetic ones refuse.
-    net = networks.for_task(tasks.make("2a"))
-    lam = evosax_adapter.default_population_size(net.num_weights)
-    assert lam == 9
     for name in names:  # the adapter gives a population size and a solution's shape only
-        strategy = evosax_adapter.make(net, name)
-        assert strategy.population_size in (lam, lam + 1)
-        n = strategy.population_size
-        assert evosax_adapter.population_problem(name, n, net.num_weights) is None
-    assert evosax_adapter.make(net, "Open_ES").population_size == 10
-    assert evosax_adapter.make(net, "CMA_ES").population_size == 9
-    with pytest.raises(ValueError, match="cannot run population_size 9 .*even.*e.g. 10"):
-        evosax_adapter.make(net, "Open_ES", population_size=9)
-    with pytest.raises(ValueError, match="ESMC cannot run population_size 9 .*returns 8"):
-        evosax_adapter.make(net, "ESMC", population_size=9)
+        assert evosax_adapter.construction_problem(name, 8, NET.num_weights) is None
     for name in sorted(set(every) - set(names)):  # e.g. RandomSearch: its sampling function
         with pytest.raises(TypeError, match="required"):
             every[name](population_size=8, solution=jnp.zeros((NET.num_weights,)))
         with pytest.raises(ValueError, match=f"unknown evosax strategy '{name}'"):
             evosax_adapter.make(NET, name)
+
+
+def test_population_sizes_a_strategy_cannot_run_are_refused_and_odd_defaults_rounded_up():
+    # 2a's network: 7 weights, so CMA-ES's lambda is 9, odd, which the antithetic ones refuse.
+    net = networks.for_task(tasks.make("2a"))
+    assert evosax_adapter.default_population_size(net.num_weights) == 9
+    sizes = {n: evosax_adapter.make(net, n).population_size for n in ("CMA_ES", "Open_ES", "ESMC")}
+    assert sizes == {"CMA_ES": 9, "Open_ES": 10, "ESMC": 10}
+    for name, size in sizes.items():
+        assert evosax_adapter.population_problem(name, size, net.num_weights) is None
+    with pytest.raises(ValueError, match="Open_ES cannot run population_size 9 .*even.*e.g. 10"):
+        evosax_adapter.make(net, "Open_ES", population_size=9)
+    # ESMC builds for 9 but asks 8 networks: refused when its ask is traced, before compiling.
+    esmc = evosax_adapter.make(net, "ESMC", population_size=9)
+    hp = esmc.default_params()
+    state = jax.eval_shape(esmc.init, jax.random.key(0), hp)
+    with pytest.raises(ValueError, match="ESMC cannot run population_size 9 .*returns 8"):
+        jax.eval_shape(esmc.ask, jax.random.key(0), state, hp)
