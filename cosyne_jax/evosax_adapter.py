@@ -97,7 +97,7 @@ def population_problem(name: str, population_size: int, num_weights: int) -> str
 def _size_error(name: str, population_size: int, problem: str) -> ValueError:
     return ValueError(
         f"evosax {name} cannot run population_size {population_size} ({problem}); give "
-        f"another, e.g. {population_size + 1}"
+        "another population size"
     )
 
 
@@ -198,8 +198,10 @@ class EvosaxStrategy:
                 f"unknown evosax strategy {self.algorithm!r}; distribution-based ones: "
                 + ", ".join(names)
             )
-        # The constructor's own checks here (cheap); a mismatch of ask's rows when ask is traced.
-        problem = construction_problem(self.algorithm, self.population_size, self.num_weights)
+        # The constructor's own checks (cheap); an odd size is traced too (ESMC asks 8 of 9).
+        odd = self.population_size % 2
+        check = population_problem if odd else construction_problem
+        problem = check(self.algorithm, self.population_size, self.num_weights)
         if problem is not None:
             raise _size_error(self.algorithm, self.population_size, problem)
 

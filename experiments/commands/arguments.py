@@ -28,8 +28,9 @@ def add_cell_arguments(p: argparse.ArgumentParser, default_seeds: int = 50) -> N
     p.add_argument(
         "--method",
         default="cosyne",
-        help="cosyne (default), a baseline (rwg, cne, esp, sane, ep, cmaes) or evosax:<Strategy>; "
-        "cosyne-jax methods lists them",
+        help="cosyne (default), a baseline ("
+        + ", ".join(n for n in methods.names() if methods.is_baseline(n))
+        + ") or evosax:<Strategy>; cosyne-jax methods lists them",
     )
     add_seed_arguments(p, default_seeds)
     p.add_argument(

@@ -93,11 +93,8 @@ def test_population_sizes_a_strategy_cannot_run_are_refused_and_odd_defaults_rou
     assert sizes == {"CMA_ES": 9, "Open_ES": 10, "ESMC": 10}
     for name, size in sizes.items():
         assert evosax_adapter.population_problem(name, size, net.num_weights) is None
-    with pytest.raises(ValueError, match="Open_ES cannot run population_size 9 .*even.*e.g. 10"):
+    with pytest.raises(ValueError, match="Open_ES cannot run population_size 9 .*even"):
         evosax_adapter.make(net, "Open_ES", population_size=9)
-    # ESMC builds for 9 but asks 8 networks: refused when its ask is traced, before compiling.
-    esmc = evosax_adapter.make(net, "ESMC", population_size=9)
-    hp = esmc.default_params()
-    state = jax.eval_shape(esmc.init, jax.random.key(0), hp)
+    # ESMC builds for 9 but asks 8 networks: an odd size is traced when the strategy is made.
     with pytest.raises(ValueError, match="ESMC cannot run population_size 9 .*returns 8"):
-        jax.eval_shape(esmc.ask, jax.random.key(0), state, hp)
+        evosax_adapter.make(net, "ESMC", population_size=9)
