@@ -279,6 +279,6 @@ def make(network, algorithm: str, population_size: int | None = None) -> EvosaxS
     size = default_population_size(n)
     # The antithetic strategies (Open_ES, PGPE, ARS, ...) want an even size: round an odd
     # lambda up where the strategy cannot run it (only odd ones are traced to find out).
-    if size % 2 and algorithm in available() and population_problem(algorithm, size, n):
+    if size % 2 and population_problem(algorithm, size, n):  # an unknown name: refused below
         size += 1
     return EvosaxStrategy(algorithm, n, size)
